@@ -5,10 +5,11 @@
 #   bash scripts/synthetic_benchmark.sh [OUT]        (OUT defaults to out/benchmark)
 #
 # Steps, in order (each a synthcap command; configs in training/benchmark/):
-#   1. generate the train and test takes (dataset_train.toml, dataset_test.toml)
-#   2. fit the IMU solve's PCA pose prior on the train takes; solve the IMUs of train and test takes
+#   1. generate the train, validation and test takes (dataset_train/val/test.toml)
+#   2. fit the IMU solve's PCA pose prior on the train takes; solve the IMUs of all takes
 #   3. train the stages: PVH convnets (2-channel, matte-only, semantic-only), vision LSTM on the
-#      2-channel net, Tri-CPM-LSTM, raw IMU-LSTM, solved IMU-LSTM, dense fusion
+#      2-channel net, Tri-CPM-LSTM, raw IMU-LSTM, solved IMU-LSTM, dense fusion (with the residual
+#      on the streams' average, and the paper's plain layer); each logs its val MPJPE
 #   4. predict every row on the test takes (predict-rows: a take at a time, the numbers of the
 #      frame-by-frame `synthcap infer`)
 #   5. evaluate all rows: OUT/eval/table.md (Table 6 layout, per joint, PA-MPJPE), table.csv,
@@ -18,12 +19,14 @@
 # a row's predictions file is kept once written. OUT/times.tsv logs each step's wall time.
 # SYNTHCAP overrides the synthcap command (default .venv/bin/synthcap); TRAIN_THREADS the torch
 # threads of the training steps (default 1: on a shared 2-core machine OpenMP spinning costs more
-# than a second thread gains; 2 is faster on an idle one).
+# than a second thread gains; 2 is faster on an idle one); TRAIN_JOBS the stages trained at once
+# (default 2, one per core; each stage's output goes to OUT/logs/train_<stage>.log).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT="${1:-out/benchmark}"
 SYNTHCAP="${SYNTHCAP:-.venv/bin/synthcap}"
 TRAIN_THREADS="${TRAIN_THREADS:-1}"
+TRAIN_JOBS="${TRAIN_JOBS:-2}"
 CFG=training/benchmark
 TEST="$OUT/data/test"
 PRED="$OUT/predictions"
@@ -46,15 +49,36 @@ once() {  # once FILE NAME COMMAND...: the step, unless FILE exists already
 
 started=$SECONDS
 step generate_train "$SYNTHCAP" generate "$CFG/dataset_train.toml" --out "$OUT/data/train" --workers 2
+step generate_val "$SYNTHCAP" generate "$CFG/dataset_val.toml" --out "$OUT/data/val" --workers 2
 step generate_test "$SYNTHCAP" generate "$CFG/dataset_test.toml" --out "$TEST" --workers 2
 
 step fit_prior "$SYNTHCAP" fit-prior "$OUT/data/train" --out "$OUT/solve/prior.npz"
 step solve_train "$SYNTHCAP" solve-imu "$OUT/data/train" --out "$OUT/solve/solved" --prior "$OUT/solve/prior.npz"
+step solve_val "$SYNTHCAP" solve-imu "$OUT/data/val" --out "$OUT/solve/solved" --prior "$OUT/solve/prior.npz"
 step solve_test "$SYNTHCAP" solve-imu "$TEST" --out "$OUT/solve/solved" --prior "$OUT/solve/prior.npz"
 
-for stage in pvh_net_all pvh_net_matte pvh_net_semantic lstm_vision lstm_tri_cpm lstm_imu_raw lstm_imu_solved fusion; do
-    step "train_$stage" env OMP_NUM_THREADS="$TRAIN_THREADS" "$SYNTHCAP" train "$CFG/$stage.toml" --root "$OUT" --skip-done
-done
+train_stages() {  # train_stages STAGE...: train the stages, TRAIN_JOBS at a time (each its own log)
+    local -a pids=() rest
+    local stage pid finished
+    for stage in "$@"; do
+        echo "== train_$stage: log $OUT/logs/train_$stage.log"
+        step "train_$stage" env OMP_NUM_THREADS="$TRAIN_THREADS" \
+            "$SYNTHCAP" train "$CFG/$stage.toml" --root "$OUT" --skip-done > "$OUT/logs/train_$stage.log" 2>&1 &
+        pids+=($!)
+        if (( ${#pids[@]} >= TRAIN_JOBS )); then
+            wait -n -p finished "${pids[@]}"  # set -e: a failed stage stops the run
+            rest=()
+            for pid in "${pids[@]}"; do if [[ $pid != "$finished" ]]; then rest+=("$pid"); fi; done
+            pids=("${rest[@]}")
+        fi
+    done
+    for pid in "${pids[@]}"; do wait "$pid"; done
+}
+mkdir -p "$OUT/logs"
+# independent stages first; the vision LSTM needs the 2-channel convnet, fusion needs both LSTMs
+train_stages pvh_net_all pvh_net_matte pvh_net_semantic lstm_tri_cpm lstm_imu_raw lstm_imu_solved
+train_stages lstm_vision
+train_stages fusion fusion_plain
 
 ckpt() { echo "$OUT/train/$1/checkpoints/last.pt"; }
 once "$PRED/tri_cpm_lstm.npz" predict_tri_cpm_lstm \
@@ -68,6 +92,8 @@ once "$PRED/imu_lstm_raw.npz" predict_imu_lstm_raw \
 # the fusion checkpoint gives PVH, PVH-LSTM, Solved IMU, IMU-LSTM, Averaged and Dense fusion: fusion_<row>.npz
 once "$PRED/fusion_dense_fusion.npz" predict_fusion \
     "$SYNTHCAP" predict-rows "$TEST" --checkpoint "$(ckpt fusion)" --out "$PRED/fusion.npz"
+once "$PRED/fusion_plain.npz" predict_fusion_plain \
+    "$SYNTHCAP" predict-rows "$TEST" --checkpoint "$(ckpt fusion_plain)" --rows "Dense fusion" --out "$PRED/fusion_plain.npz"
 
 step evaluate "$SYNTHCAP" evaluate "$TEST" --out "$OUT/eval" --unseen-subjects child --predictions \
     "Tri-CPM-LSTM=$PRED/tri_cpm_lstm.npz" \
@@ -79,7 +105,8 @@ step evaluate "$SYNTHCAP" evaluate "$TEST" --out "$OUT/eval" --unseen-subjects c
     "Solved IMU=$PRED/fusion_solved_imu.npz" \
     "Solved IMU-LSTM=$PRED/fusion_imu_lstm.npz" \
     "Averaged fusion=$PRED/fusion_averaged_fusion.npz" \
-    "Dense fusion=$PRED/fusion_dense_fusion.npz"
+    "Dense fusion=$PRED/fusion_dense_fusion.npz" \
+    "Dense fusion (plain)=$PRED/fusion_plain.npz"
 
 echo "== wall time per step (s), this run and earlier ones: $OUT/times.tsv"
 cat "$OUT/times.tsv"

@@ -158,12 +158,12 @@ def test_write_solved_dir_round_trip_and_resume(take, tmp_path):
 # ---------------------------------------------------------------------------- the recipe, tiny
 RECIPE = Path(__file__).resolve().parents[1] / "training" / "benchmark"
 STAGES = ("pvh_net_all", "pvh_net_matte", "pvh_net_semantic", "lstm_vision", "lstm_tri_cpm", "lstm_imu_raw",
-          "lstm_imu_solved", "fusion")
+          "lstm_imu_solved", "fusion", "fusion_plain")
 
 
 def test_the_recipe_runs_end_to_end_on_a_tiny_take(take, tmp_path):
     """scripts/synthetic_benchmark.sh's steps with its stage configs, one optimiser step each,
-    on the tiny take as both train and test set: every row comes out and is evaluated."""
+    on the tiny take as train, validation and test set: every row comes out and is evaluated."""
     from synthcap.eval.evaluate import EvalConfig, evaluate_folder
     from synthcap.eval.predict_rows import predict_rows
     from synthcap.models.config import load_stage_config
@@ -171,7 +171,7 @@ def test_the_recipe_runs_end_to_end_on_a_tiny_take(take, tmp_path):
     from synthcap.solve.solved_files import write_prior, write_solved_dir
     from synthcap.solve.take_solve import TakeSolveConfig
 
-    for split in ("train", "test"):
+    for split in ("train", "val", "test"):
         (tmp_path / "data" / split).mkdir(parents=True)
         (tmp_path / "data" / split / take.name).symlink_to(take)
     prior = write_prior(tmp_path / "data" / "train", tmp_path / "solve" / "prior.npz")
@@ -182,13 +182,13 @@ def test_the_recipe_runs_end_to_end_on_a_tiny_take(take, tmp_path):
         run_stage(config, steps=1, device="cpu")
     rows = {}
     for stage, wanted in (("lstm_tri_cpm", None), ("pvh_net_matte", ["PVH"]), ("lstm_imu_raw", ["IMU-LSTM"]),
-                          ("fusion", None)):
+                          ("fusion", None), ("fusion_plain", ["Dense fusion"])):
         for row, per_take in predict_rows(tmp_path / "data" / "test", checkpoint_path(tmp_path / "train" / stage),
                                           wanted).items():
             rows[f"{stage}/{row}"] = write_predictions(tmp_path / "pred" / f"{len(rows)}.npz", per_take)
-    assert len(rows) == 9 and "fusion/Dense fusion" in rows and "lstm_tri_cpm/Tri-CPM-LSTM" in rows
+    assert len(rows) == 10 and "fusion/Dense fusion" in rows and "lstm_tri_cpm/Tri-CPM-LSTM" in rows
     evaluation = evaluate_folder(tmp_path / "data" / "test", tmp_path / "eval",
                                  EvalConfig(predictions=rows, overlay_frames=()))
     means = {r.method: r.errors.mean() for r in evaluation.results}
-    assert len(means) == 10 and all(np.isfinite(v) for v in means.values()), means
+    assert len(means) == 11 and all(np.isfinite(v) for v in means.values()), means
     assert (tmp_path / "eval" / "table.md").read_text().count("fusion/") >= 6

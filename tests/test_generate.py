@@ -53,6 +53,9 @@ def _run_cli(argv: list[str]) -> int:
     ({"takes": {"frames": [10, 5]}}, "takes.frames", "start < stop"),
     ({"output": {"store_pvh": 1}}, "output.store_pvh", "true or false"),
     ({"vision": {"occlusion": "xray"}}, "vision.occlusion", "labels"),
+    ({"vision": {"semantic_missing": "skip"}}, "vision.semantic_missing", "abstain"),
+    ({"vision": {"semantic_mode": "label", "semantic_missing": "abstain"}}, "vision.semantic_missing", "groups"),
+    ({"vision": {"semantic_sigma": -1.0}}, "vision.semantic_sigma", "> 0"),
     ({"motions": [{"source": "procedural:dance"}]}, "motions[0].source", "procedural:walk"),
     ({"motions": [{"folder": "/no/such/folder"}]}, "motions[0].folder", "no such folder"),
     ({"sed": 1}, "sed", "seed"),
@@ -69,6 +72,8 @@ def test_documented_example_config_is_valid():
     specs = plan_takes(config)
     assert len(specs) == 4 and specs[0].width == 480
     assert plan_takes(config) == specs  # the plan is deterministic
+    benchmark = plan_takes(load_config(REPO / "training" / "benchmark" / "dataset_train.toml"))
+    assert {(s.semantic_missing, s.semantic_sigma, s.width) for s in benchmark} == {("abstain", 3.0, 480)}
 
 
 def test_shards_cover_every_take_exactly_once():

@@ -54,6 +54,21 @@ def test_valid_padding_reduces_to_one_voxel():
     assert net(torch.rand(2, 1, G, G, G)).shape == (2, 17, 3)
 
 
+def test_batch_norm_convnet_normalises_every_conv_and_is_per_frame_in_eval():
+    net = _pvh_net("small", batch_norm=True)
+    kinds = [type(m).__name__ for m in net.features]
+    assert kinds.count("BatchNorm3d") == 4 and kinds.count("Conv3d") == 4
+    assert all(m.bias is None for m in net.features if isinstance(m, torch.nn.Conv3d))
+    assert all(kinds[i + 1] == "BatchNorm3d" for i, k in enumerate(kinds) if k == "Conv3d")
+    x = torch.rand(4, 6, G, G, G)
+    net.train()
+    net(x)  # one training batch moves the running statistics
+    net.eval()
+    with torch.no_grad():  # eval: each frame's output does not depend on the rest of the batch
+        torch.testing.assert_close(net(x)[1:2], net(x[1:2]))
+    assert [m for m in _pvh_net("small").features if isinstance(m, torch.nn.BatchNorm3d)] == []
+
+
 def test_convnet_rejects_a_volume_of_the_wrong_shape():
     with pytest.raises(InputFormatError, match=r"\(B, 6, 30, 30, 30\)"):
         _pvh_net("small")(torch.rand(2, 5, G, G, G))
@@ -76,6 +91,32 @@ def test_lstm_streaming_steps_equal_the_window_forward():
         for t in range(5):
             out, state = net.step(window[:, t], state)
         torch.testing.assert_close(out, net(window))
+
+
+def test_residual_lstm_corrects_the_last_frame():
+    torch.manual_seed(0)
+    net = JointLSTM(dataclasses.replace(model_preset("small", "temporal"), input_dim=51, residual=True))
+    window = torch.randn(2, 5, 51)
+    with torch.no_grad():
+        correction = net.readout(net.lstm(window)[0][:, -1]).view(2, 17, 3)
+        torch.testing.assert_close(net(window), window[:, -1].view(2, 17, 3) + correction)
+        net.readout.weight.zero_()
+        net.readout.bias.zero_()
+        torch.testing.assert_close(net(window), window[:, -1].view(2, 17, 3))  # starts from the stream's estimate
+        state = None
+        for t in range(5):
+            out, state = net.step(window[:, t], state)
+        torch.testing.assert_close(out, net(window))
+    with pytest.raises(ConfigError, match="joint-vector input"):
+        JointLSTM(dataclasses.replace(model_preset("small", "temporal"), input_dim=52, residual=True))
+    solved = JointLSTM(dataclasses.replace(model_preset("small", "temporal"), input_dim=63, residual=True))
+    with torch.no_grad():  # the IMU solve's 21 joints feeding a TC17 output: the TC17 subset is corrected
+        solved.readout.weight.zero_()
+        solved.readout.bias.zero_()
+        tc21 = torch.randn(1, 5, 21, 3)
+        from synthcap.motion.joint_sets import TC17, TC21
+
+        torch.testing.assert_close(solved(tc21.view(1, 5, 63)), tc21[:, -1, [TC21.index(n) for n in TC17]])
 
 
 def test_fusion_layers():
@@ -159,6 +200,7 @@ def test_stage_config_from_a_table_with_overrides():
     ({"size": "huge"}, "unknown model size"),
     ({"optim": {"lr": "fast"}}, r"\[optim\]: lr must be a number"),
     ({"optim": {"learning_rate": 1.0}}, r"unknown key\(s\) learning_rate"),
+    ({"optim": {"optimizer": "sgd"}}, r"optim.optimizer: expected one of \('rmsprop', 'adam'\)"),
     ({"model": {"pvh_net": {"conv": [8, 8]}}}, "conv must have 4 values"),
     ({"data": {"train": "d", "imu_input": "solved"}}, "solved_dir"),
     ({"data": {}}, "data.train"),

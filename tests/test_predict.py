@@ -235,6 +235,22 @@ def test_cpu_speed_options_keep_the_outputs(trained):
         speed_up(plain.nets, ("turbo",))
 
 
+def test_speed_options_keep_a_batch_norm_convnet(trained):
+    """The benchmark's convnets have BatchNorm: folded or converted by every speed option, the
+    PVH row must not move (eval mode: running statistics)."""
+    from synthcap.predict.speed import SPEED_OPTIONS, speed_up
+
+    run_stage(_config(trained, "pvh_net", "pvh_net_bn", model={"pvh_net": {**TINY["pvh_net"], "batch_norm": True}}),
+              resume=False, device="cpu")
+    plain = PosePipeline.load(checkpoint_path(trained / "pvh_net_bn"))
+    assert "PVH" in plain.rows
+    with open_take(trained / "tiny.h5") as take:
+        reference = plain.predict_take(take)["PVH"]
+        for options in [(o,) for o in SPEED_OPTIONS] + [("mkldnn", "optimize_for_inference")]:
+            got = _stream(PosePipeline(plain.checkpoints, speed_up(plain.nets, options)), take)["PVH"]
+            np.testing.assert_allclose(got, reference, atol=1e-5, err_msg=str(options))
+
+
 def test_synthcap_infer_through_the_main_cli(trained, tmp_path, capsys):
     from synthcap import cli
 
@@ -249,13 +265,14 @@ def test_synthcap_infer_through_the_main_cli(trained, tmp_path, capsys):
     assert "no such take file" in capsys.readouterr().err
 
 
-def test_lookback_stream_cells_equal_the_lstm_over_each_window():
+@pytest.mark.parametrize("dim, residual", [(7, False), (51, True)], ids=["plain", "residual"])
+def test_lookback_stream_cells_equal_the_lstm_over_each_window(dim, residual):
     from synthcap.models import JointLSTM, model_preset
     from synthcap.predict.pipeline import LookbackStream
 
     torch.manual_seed(3)
-    lstm = JointLSTM(dataclasses.replace(model_preset("small", "temporal"), input_dim=7)).eval()
-    frames = torch.randn(12, 7)
+    lstm = JointLSTM(dataclasses.replace(model_preset("small", "temporal"), input_dim=dim, residual=residual)).eval()
+    frames = torch.randn(12, dim)
     f = lstm.config.lookback
     with torch.inference_mode():
         expected = torch.stack([lstm(frames[None, max(0, t - f + 1) : t + 1])[0] for t in range(len(frames))])

@@ -110,3 +110,28 @@ def test_bad_motion_source_raises_motion_format_error(tmp_path):
     bad.write_text("HIERARCHY\nROOT\n")
     with pytest.raises(MotionFormatError, match="broken.bvh"):
         TakeSynthesizer(TakeSpec("b", str(bad), 0, rig="human36m", width=32, height_px=32))
+
+
+def test_semantic_missing_and_sigma_reach_the_frames(synth):
+    """abstain: views that miss a joint group give the neutral 1 there instead of 0;
+    semantic_sigma widens every belief (more pixels above half its peak)."""
+    import dataclasses
+
+    assert TakeSpec.from_dict({k: v for k, v in SPEC.to_dict().items()
+                               if k not in ("semantic_missing", "semantic_sigma")}) == SPEC  # old specs
+    base = synth.sample(5).semantic
+    wide_spec = dataclasses.replace(SPEC, semantic_sigma=3.0, semantic_missing="abstain")
+    assert TakeSpec.from_dict(wide_spec.to_dict()) == wide_spec
+    with TakeSynthesizer(wide_spec) as s:
+        wide = s.sample(5).semantic
+    full = (wide == 1.0).all(axis=(2, 3))  # (V, C) abstaining view-channels
+    drawn = ~full & (base.max(axis=(2, 3)) > 0.3)
+    assert drawn.any()
+    assert (wide[drawn] > 0.5 * wide[drawn].max(axis=(1, 2), keepdims=True)).sum() > \
+        2 * (base[drawn] > 0.5 * base[drawn].max(axis=(1, 2), keepdims=True)).sum()
+    assert (base.max(axis=(2, 3))[full] < 1.0).all()  # zero rule: no all-ones channel
+    with pytest.raises(ConfigError, match="semantic_sigma"):
+        TakeSpec("x", "procedural:walk", 0, semantic_sigma=0.0)
+    with pytest.raises(ConfigError, match="abstain"):
+        with TakeSynthesizer(dataclasses.replace(SPEC, semantic_mode="label", semantic_missing="abstain")):
+            pass

@@ -430,6 +430,12 @@ def test_semantic_channels_from_npz_and_openpose(synthetic, tmp_path):
     u, v = np.rint(pixels[0, 3, TC17.index("Hips")]).astype(int)
     assert 1 <= u < SIZE[0] - 1 and 1 <= v < SIZE[1] - 1
     assert sample.semantic[0, GROUPS.index("head_torso"), v - 1 : v + 2, u - 1 : u + 2].max() > 0.5
+    # The synthetic [vision] options apply alike: wider beliefs; frame 7 of the OpenPose run below
+    # has no detections, so with "abstain" every camera abstains (1 everywhere) instead of 0.
+    wide = read_sequence(exported["distributed"], "S1", "walking1",
+                         TotalCaptureOptions(detections=str(npz), pvh=False, semantic_sigma=3.0, semantic_missing="abstain"))
+    head = GROUPS.index("head_torso")
+    assert (wide.sample(3).semantic[:, head] > 0.5).sum() > 2 * (sample.semantic[:, head] > 0.5).sum()
     # OpenPose: one folder per camera, BODY_25 keypoints; frame 7 has no file (nothing detected).
     body25 = {"MidHip": "Hips", "Neck": "Neck", "RShoulder": "RightArm", "RElbow": "RightForeArm", "RWrist": "RightHand",
               "LShoulder": "LeftArm", "LElbow": "LeftForeArm", "LWrist": "LeftHand", "RHip": "RightUpLeg",
@@ -455,6 +461,11 @@ def test_semantic_channels_from_npz_and_openpose(synthetic, tmp_path):
     limbs = [TC17.index(n) for n in TC17 if n not in ("Spine1", "Spine3")]
     np.testing.assert_allclose(table.pixels[:, 3][:, limbs], pixels[:, 3][:, limbs], atol=1e-9)
     assert op.sample(7).semantic.max() == 0.0 and op.sample(6).semantic.max() > 0.8
+    abstaining = read_sequence(exported["distributed"], "S1", "walking1",
+                               TotalCaptureOptions(detections=str(folder), pvh=False, semantic_missing="abstain"))
+    assert abstaining.sample(7).semantic.min() == 1.0
+    with pytest.raises(ConfigError, match="semantic_sigma"):
+        TotalCaptureOptions(semantic_sigma=0.0)
     shutil.rmtree(folder / "cam2")
     with pytest.raises(InputFormatError, match="no OpenPose folder for camera"):
         read_sequence(exported["distributed"], "S1", "walking1",

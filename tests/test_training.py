@@ -131,10 +131,24 @@ def test_stages_chain_and_checkpoints_rebuild_the_nets(take, tmp_path):
     assert list((tmp_path / "pvh_net" / "tb").iterdir())  # TensorBoard event file
 
 
-def test_resume_gives_the_same_parameters_as_an_uninterrupted_run(take, tmp_path):
+def test_adam_with_batch_norm_learns_the_tiny_take(take, tmp_path):
+    config = _config(take, tmp_path, "pvh_net", augment=False, model={"pvh_net": {**TINY["pvh_net"], "batch_norm": True}},
+                     optim={"optimizer": "adam", "lr": 1e-3, "batch_size": 4, "steps": 40})
+    trainer = Trainer(config, build_task(config))
+    assert isinstance(trainer.optimizer, torch.optim.Adam)
+    before = trainer.evaluate(trainer.task.train)
+    trainer.fit()
+    assert trainer.evaluate(trainer.task.train) < 0.7 * before  # eval mode: BN on running statistics
+
+
+@pytest.mark.parametrize("variant", [{}, {"model": {"pvh_net": {**TINY["pvh_net"], "batch_norm": True}}, "optim": {"optimizer": "adam"}}],
+                         ids=["rmsprop", "adam_batch_norm"])
+def test_resume_gives_the_same_parameters_as_an_uninterrupted_run(take, tmp_path, variant):
     # Augmentation on: the resumed run must also restore the augmentation RNG; 4 steps of
-    # batch 4 cross an epoch boundary of the 10-frame take.
-    config = _config(take, tmp_path, "pvh_net", optim={"batch_size": 4, "steps": 4})
+    # batch 4 cross an epoch boundary of the 10-frame take. The state dicts hold the
+    # BatchNorm running statistics; Adam's moments live in the optimiser state.
+    optim = {"batch_size": 4, "steps": 4, **variant.get("optim", {})}
+    config = _config(take, tmp_path, "pvh_net", optim=optim, **{k: v for k, v in variant.items() if k != "optim"})
     straight = Trainer(config, build_task(config))
     straight.fit(2)
     middle = checkpoint_path(config.out_dir, "step_0000002")

@@ -98,12 +98,16 @@ class ImuSection:
 @dataclass(frozen=True)
 class VisionConfig:
     """``[vision]``: matte fault presets (drawn uniformly), 2D detector preset (``"none"``:
-    no semantic channel), semantic mode, matte source, the detector's occlusion test
-    (``depth`` or ``labels``, see :class:`TakeSpec`) and an inclusive occluder-count range."""
+    no semantic channel), semantic mode, what a view that misses a joint does to its channel
+    (``semantic_missing``: zero or abstain) and the belief width factor (``semantic_sigma``),
+    matte source, the detector's occlusion test (``depth`` or ``labels``, see
+    :class:`TakeSpec`) and an inclusive occluder-count range."""
 
     faults: tuple[str, ...] = ("clean",)
     detector: str = "openpose_like"
     semantic_mode: str = "groups"
+    semantic_missing: str = "zero"
+    semantic_sigma: float = 1.0
     matte_source: str = "ideal"
     occlusion: str = "depth"
     occluders: tuple[int, int] = (0, 0)
@@ -267,7 +271,7 @@ def _check_choice(source: str, key: str, values: Sequence[str], allowed: Sequenc
 def validate(config: GenerateConfig) -> None:
     """Check every value against what exists (presets, rigs, modes); ConfigError names the key."""
     from synthcap.vision.detector2d import DETECTOR_PRESETS
-    from synthcap.vision.semantic import MODES
+    from synthcap.vision.semantic import MODES, check_missing
 
     s, o = config.source, config.output
     for key in ("width", "height"):
@@ -289,6 +293,9 @@ def validate(config: GenerateConfig) -> None:
     _check_choice(s, "vision.faults", v.faults, _presets("vision"))
     _check_choice(s, "vision.detector", (v.detector,), sorted(DETECTOR_PRESETS) + [NO_DETECTOR], paths_ok=False)
     _check_choice(s, "vision.semantic_mode", (v.semantic_mode,), MODES, paths_ok=False)
+    check_missing(v.semantic_mode, v.semantic_missing, f"{s}: key 'vision.semantic_missing'")
+    if not v.semantic_sigma > 0:
+        raise ConfigError(f"{s}: key 'vision.semantic_sigma' must be > 0, got {v.semantic_sigma!r}")
     _check_choice(s, "vision.matte_source", (v.matte_source,), MATTE_SOURCES, paths_ok=False)
     _check_choice(s, "vision.occlusion", (v.occlusion,), OCCLUSION_MODES, paths_ok=False)
     for i, m in enumerate(config.motions):
@@ -361,6 +368,7 @@ def plan_takes(config: GenerateConfig) -> list[TakeSpec]:
                 girth_sd=config.body.girth_sd, rig=_pick(rng, config.cameras.rigs), width=o.width, height_px=o.height,
                 plate=_pick(rng, config.cameras.plates), imu_preset=_pick(rng, config.imu.presets),
                 faults=_pick(rng, v.faults), detector=v.detector, semantic_mode=v.semantic_mode,
+                semantic_missing=v.semantic_missing, semantic_sigma=v.semantic_sigma,
                 occluders=int(rng.integers(v.occluders[0], v.occluders[1] + 1)), frames=config.takes.frames,
                 pvh=o.store_pvh, store_rgb=o.store_rgb, store_labels=o.store_labels, matte_source=v.matte_source, occlusion=v.occlusion,
                 placement=config.takes.placement,

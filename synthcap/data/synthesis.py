@@ -71,6 +71,11 @@ class TakeSpec:
         detector: simulated 2D detector preset (``perfect``, ``openpose_like``, ``noisy``),
             or ``"none"`` for no semantic channel.
         semantic_mode: semantic channel mode (``label``, ``groups``, ``per_joint``, ``confidence``).
+        semantic_missing: ``"zero"`` (a view that misses a joint zeroes its channel there, so
+            its PVH product) or ``"abstain"`` (that view abstains: factor 1; groups, limbs,
+            per_joint modes); see :mod:`synthcap.vision.semantic`.
+        semantic_sigma: multiplies the detector preset's belief width (``sigma_scale``): wider
+            beliefs survive the product over views despite the detector's jitter.
         occluders: number of random props placed around the performer's track.
         frames: ``(start, stop)`` motion frames to keep (None: all).
         store_rgb, store_labels: also produce RGB / part labels per view.
@@ -106,6 +111,8 @@ class TakeSpec:
     faults: str = "clean"
     detector: str = "openpose_like"
     semantic_mode: str = "groups"
+    semantic_missing: str = "zero"
+    semantic_sigma: float = 1.0
     occluders: int = 0
     frames: tuple[int, int] | None = None
     store_rgb: bool = False
@@ -126,6 +133,8 @@ class TakeSpec:
             raise ConfigError(f"TakeSpec: image size must be positive, got {self.width}x{self.height_px}")
         if self.occluders < 0:
             raise ConfigError(f"TakeSpec.occluders must be >= 0, got {self.occluders}")
+        if not self.semantic_sigma > 0:
+            raise ConfigError(f"TakeSpec.semantic_sigma must be > 0, got {self.semantic_sigma!r}")
         if self.placement not in PLACEMENTS:
             raise ConfigError(f"TakeSpec.placement must be one of {PLACEMENTS}, got {self.placement!r}")
         if self.frames is not None and not (len(self.frames) == 2 and 0 <= self.frames[0] < self.frames[1]):
@@ -437,11 +446,13 @@ class _Vision:
         self.channel_names: tuple[str, ...] = ()
         if spec.has_semantic:
             from synthcap.vision.detector2d import detector_preset
-            from synthcap.vision.semantic import MODES, channel_names
+            from synthcap.vision.semantic import MODES, channel_names, check_missing
 
             if spec.semantic_mode not in MODES:
                 raise ConfigError(f"TakeSpec.semantic_mode must be one of {MODES}, got {spec.semantic_mode!r}")
-            self.detector = detector_preset(spec.detector)
+            check_missing(spec.semantic_mode, spec.semantic_missing, "TakeSpec")
+            preset = detector_preset(spec.detector)
+            self.detector = dataclasses.replace(preset, sigma_scale=preset.sigma_scale * spec.semantic_sigma)
             self.channel_names = channel_names(spec.semantic_mode, TC17)
         occludes = self.detector is not None and self.detector.miss_occluded > 0
         self.needs_labels = "holes" in enabled or occludes
@@ -500,12 +511,13 @@ class _Vision:
             patch_depth = np.zeros((len(self._cameras), len(TC17), (2 * self._radius + 1) ** 2), np.float32)
         det = simulate_detections(joints[self._tc17], self.scene.cameras, self.detector, rng,
                                   labels, depth, TC17, tuple(self.scene.segment_names), patch_depth)
-        if recycle and self.spec.semantic_mode in GROUPINGS:
+        if recycle and self.spec.semantic_mode in GROUPINGS and self.spec.semantic_missing == "zero":
             if self._canvas is None:
                 self._canvas = GroupChannelCanvas(len(self._cameras), self.spec.width, self.spec.height_px,
                                                   self.spec.semantic_mode)
             return self._canvas.draw(det)
-        return semantic_channels_from_detections(det, self.spec.width, self.spec.height_px, self.spec.semantic_mode)
+        return semantic_channels_from_detections(det, self.spec.width, self.spec.height_px, self.spec.semantic_mode,
+                                                 missing=self.spec.semantic_missing)
 
 
 __all__ = ["TakeSpec", "TakeSynthesizer", "build_take_scene", "frame_rng", "load_take_motion", "tc21_positions", "motion_type"]

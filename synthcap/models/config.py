@@ -31,6 +31,10 @@ class PVHNetConfig:
     fc: widths of FC1, FC2 (FC3 is 3 * joints). grid: input voxels per axis (30 in the paper).
     padding: ``"same"`` (k // 2 zero padding, 30 -> 15 -> 7 -> 3 voxels before FC1) or
         ``"valid"`` (no padding, 30 -> 13 -> 11 -> 9 -> 4 -> 2 -> 1); Table 1 does not say.
+    batch_norm: a BatchNorm3d after every conv (before its ReLU). Not in Table 1; with it
+        the small net learns the body's heading under the rotation augmentation in a CPU
+        budget, which it does not without (README, synthetic benchmark). In eval mode the
+        norms use their running statistics, so inference is per-frame and deterministic.
     """
 
     in_channels: int = 0
@@ -39,6 +43,7 @@ class PVHNetConfig:
     joints: int = 17
     grid: int = 30
     padding: str = "same"
+    batch_norm: bool = False
 
     def __post_init__(self) -> None:
         _positive(self, "conv", self.conv, 4)
@@ -55,6 +60,10 @@ class TemporalConfig:
     of ``lookback`` frames, then a linear read-out of the current frame's 3 * joints.
 
     input_dim: features per frame (3 * 17 joints, or 13 * 4 raw IMU quaternions); 0 = from the data.
+    residual: the output is the window's last frame's output joints (a joint-vector input of
+        the output's joint set or a larger one, e.g. the IMU solve's TC21 for TC17) plus the
+        read-out, so the LSTM learns a correction of the stream's current estimate and starts
+        from it (not in Sec. 3.5, whose LSTM emits the joints directly).
     """
 
     input_dim: int = 0
@@ -62,10 +71,12 @@ class TemporalConfig:
     layers: int = 2
     lookback: int = 5
     joints: int = 17
+    residual: bool = False
 
     def __post_init__(self) -> None:
         if self.hidden < 1 or self.layers < 1 or self.lookback < 1 or self.joints < 1 or self.input_dim < 0:
             raise ConfigError(f"TemporalConfig: positive sizes expected, got {self}")
+
 
 
 @dataclass(frozen=True)
@@ -107,6 +118,7 @@ STAGES = ("pvh_net", "lstm_vision", "lstm_imu", "fusion", "finetune")
 PVH_CHANNELS = ("all", "matte", "semantic")
 IMU_INPUTS = ("raw", "solved")
 VISION_INPUTS = ("pvh_net", "tri_cpm")
+OPTIMIZERS = ("rmsprop", "adam")
 
 
 @dataclass(frozen=True)
@@ -146,8 +158,10 @@ class DataConfig:
 
 @dataclass(frozen=True)
 class OptimConfig:
-    """RMSprop (the paper's optimiser for every stage). batch_size is per process (DDP)."""
+    """The optimiser: ``rmsprop`` (the paper's for every stage; alpha, eps, momentum) or
+    ``adam`` (betas (0.9, 0.999), eps). batch_size is per process (DDP)."""
 
+    optimizer: str = "rmsprop"
     lr: float = 1e-3
     alpha: float = 0.99
     eps: float = 1e-8
@@ -158,6 +172,8 @@ class OptimConfig:
     steps: int = 1000
 
     def __post_init__(self) -> None:
+        if self.optimizer not in OPTIMIZERS:
+            raise ConfigError(f"optim.optimizer: expected one of {OPTIMIZERS}, got {self.optimizer!r}")
         if not (self.lr > 0 and self.batch_size >= 1 and self.steps >= 1 and self.grad_clip >= 0):
             raise ConfigError(f"optim: lr > 0, batch_size >= 1, steps >= 1, grad_clip >= 0 expected, got {self}")
 

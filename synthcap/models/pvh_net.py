@@ -1,7 +1,8 @@
 """The PVH 3D convnet of Table 1: multi-channel PVH volume -> root-relative joints.
 
 Conv1 5^3 x c1 stride 2, Conv2 3^3 x c2, Conv3 3^3 x c3, MP1 2, Conv4 3^3 x c4, MP2 2,
-FC1, FC2 (ReLU after every conv and FC but the last), FC3 = 3J. Input ``(B, C, X, Y, Z)``
+FC1, FC2 (ReLU after every conv and FC but the last), FC3 = 3J; optionally a BatchNorm3d
+after every conv (``batch_norm``, not in Table 1). Input ``(B, C, X, Y, Z)``
 (world x, y, z axes, :mod:`synthcap.vision.pvh`), output ``(B, J, 3)`` metres relative to
 the Hips (Eq. 1 is the L2 loss on it, :func:`synthcap.training.objectives.joint_l2`).
 """
@@ -19,6 +20,12 @@ def _conv_out(size: int, kernel: int, stride: int, padding: int) -> int:
     return (size + 2 * padding - kernel) // stride + 1
 
 
+def _conv_block(c_in: int, c_out: int, kernel: int, stride: int, padding: int, batch_norm: bool) -> list[nn.Module]:
+    """Conv3d (+ BatchNorm3d, whose shift replaces the conv's bias) + ReLU."""
+    conv = nn.Conv3d(c_in, c_out, kernel, stride=stride, padding=padding, bias=not batch_norm)
+    return [conv, nn.BatchNorm3d(c_out), nn.ReLU(inplace=True)] if batch_norm else [conv, nn.ReLU(inplace=True)]
+
+
 class PVHNet(nn.Module):
     """Table 1 network for a config with ``in_channels`` resolved (> 0)."""
 
@@ -33,11 +40,11 @@ class PVHNet(nn.Module):
         size = config.grid
         layers: list[nn.Module] = []
         for c_in, c_out, k, s in ((config.in_channels, c1, 5, 2), (c1, c2, 3, 1), (c2, c3, 3, 1)):
-            layers += [nn.Conv3d(c_in, c_out, k, stride=s, padding=pad(k)), nn.ReLU(inplace=True)]
+            layers += _conv_block(c_in, c_out, k, s, pad(k), config.batch_norm)
             size = _conv_out(size, k, s, pad(k))
         layers.append(nn.MaxPool3d(2))
         size //= 2
-        layers += [nn.Conv3d(c3, c4, 3, padding=pad(3)), nn.ReLU(inplace=True), nn.MaxPool3d(2)]
+        layers += [*_conv_block(c3, c4, 3, 1, pad(3), config.batch_norm), nn.MaxPool3d(2)]
         size = _conv_out(size, 3, 1, pad(3)) // 2
         if size < 1:
             raise ConfigError(f"PVHNet: a {config.grid}^3 grid is too small for padding {config.padding!r}")

@@ -4,7 +4,8 @@ The input is a window of ``f`` per-frame feature vectors ``J_i(t-f+1..t)`` (a st
 joint estimates, 3 * 17 values in metres, or raw IMU quaternions); the last step's hidden
 state of the top layer goes through a linear read-out to the current frame's joints
 ``(B, J, 3)`` (the paper's LSTM emits the joint vector directly; with 1024 cells a linear
-read-out is needed to get 3J values). :meth:`JointLSTM.step` runs the same cells one frame
+read-out is needed to get 3J values); with ``residual`` the read-out is added to the
+window's last frame (a correction of the stream's current joints). :meth:`JointLSTM.step` runs the same cells one frame
 at a time with carried state, for streaming inference.
 """
 
@@ -15,8 +16,20 @@ from torch import nn
 
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.models.config import TemporalConfig
+from synthcap.motion.joint_sets import JOINT_SETS
 
 State = tuple[torch.Tensor, torch.Tensor]
+
+
+def residual_index(input_dim: int, joints: int) -> list[int]:
+    """Positions of the output joints in a joint-vector input (joint sets told apart by their
+    sizes: 21, 17, 16); ConfigError when the input is not a joint vector holding them."""
+    by_size = {len(names): names for names in JOINT_SETS.values()}
+    inp, out = by_size.get(input_dim // 3) if input_dim % 3 == 0 else None, by_size.get(joints)
+    if inp is None or out is None or not set(out) <= set(inp):
+        raise ConfigError(f"TemporalConfig.residual needs a joint-vector input holding the {joints} output joints "
+                          f"(3 x 21, 17 or 16 values), got input_dim {input_dim} (raw IMU features have no joints)")
+    return [inp.index(name) for name in out]
 
 
 class JointLSTM(nn.Module):
@@ -29,6 +42,9 @@ class JointLSTM(nn.Module):
         self.config = config
         self.lstm = nn.LSTM(config.input_dim, config.hidden, num_layers=config.layers, batch_first=True)
         self.readout = nn.Linear(config.hidden, 3 * config.joints)
+        if config.residual:
+            index = torch.tensor(residual_index(config.input_dim, config.joints))
+            self.register_buffer("residual_at", (3 * index[:, None] + torch.arange(3)).flatten(), persistent=False)
 
     def _check(self, x: torch.Tensor) -> None:
         if x.dim() != 3 or x.shape[-1] != self.config.input_dim:
@@ -38,10 +54,18 @@ class JointLSTM(nn.Module):
         """``(B, f, D)`` look-back window ending at frame t -> ``(B, J, 3)`` joints of frame t."""
         self._check(window)
         out, _ = self.lstm(window)
-        return self.readout(out[:, -1]).view(window.shape[0], self.config.joints, 3)
+        return self.output(out[:, -1], window[:, -1])
+
+    def output(self, top: torch.Tensor, last: torch.Tensor) -> torch.Tensor:
+        """The top layer's last hidden state ``(B, hidden)`` and the window's last frame
+        ``(B, D)`` -> joints ``(B, J, 3)``."""
+        joints = self.readout(top)
+        if self.config.residual:
+            joints = joints + last[:, self.residual_at]
+        return joints.view(top.shape[0], self.config.joints, 3)
 
     def step(self, frame: torch.Tensor, state: State | None = None) -> tuple[torch.Tensor, State]:
         """One frame ``(B, D)`` with carried ``state`` -> joints ``(B, J, 3)`` and the new state."""
         self._check(frame[:, None])
         out, state = self.lstm(frame[:, None], state)
-        return self.readout(out[:, -1]).view(frame.shape[0], self.config.joints, 3), state
+        return self.output(out[:, -1], frame), state

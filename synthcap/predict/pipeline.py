@@ -280,7 +280,7 @@ class LookbackStream:
             hs.append(inp := torch.sigmoid(o) * torch.tanh(cs[-1]))
         h, c = torch.stack(hs), torch.stack(cs)
         self.state = (h[:, 1:], c[:, 1:]) if n == self.f else (h, c)
-        return self.lstm.readout(inp[0]).view(cfg.joints, 3)  # window 0: the one ending here
+        return self.lstm.output(inp[:1], x.reshape(1, -1))[0]  # window 0: the one ending here
 
 
 class _Clock:

@@ -89,6 +89,9 @@ class _Int8Cells(nn.Module):
     def stream_cells(self):
         return self.cells
 
+    def output(self, top: torch.Tensor, last: torch.Tensor) -> torch.Tensor:
+        return self.net.output(top, last)
+
     def forward(self, window: torch.Tensor) -> torch.Tensor:
         return self.net(window)
 

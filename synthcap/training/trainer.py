@@ -1,4 +1,4 @@
-"""The generic training loop of every stage: RMSprop, seeded, resumable, TensorBoard, DDP.
+"""The generic training loop of every stage: RMSprop (or Adam), seeded, resumable, TensorBoard, DDP.
 
 Batches: a :class:`~torch.utils.data.DistributedSampler` (one replica without DDP) gives each
 epoch's seeded order; it is cut into per-process batches read whole (``dataset[list]``), so
@@ -30,7 +30,7 @@ from torch import nn
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
 
 from synthcap.errors import ConfigError
-from synthcap.models.config import StageConfig
+from synthcap.models.config import OptimConfig, StageConfig
 
 # forward(model, batch on device, augmentation generator or None) -> (prediction, target, valid)
 Forward = Callable[[nn.Module, dict, "torch.Generator | None"], tuple[torch.Tensor, torch.Tensor, torch.Tensor]]
@@ -96,6 +96,14 @@ def fit_and_finish(trainer: "Trainer", steps: int | None = None) -> dict[str, fl
             dist.destroy_process_group()
 
 
+def make_optimizer(params: list[nn.Parameter], o: OptimConfig) -> torch.optim.Optimizer:
+    """The ``[optim]`` optimiser over ``params``."""
+    if o.optimizer == "adam":
+        return torch.optim.Adam(params, lr=o.lr, eps=o.eps, weight_decay=o.weight_decay)
+    return torch.optim.RMSprop(params, lr=o.lr, alpha=o.alpha, eps=o.eps, momentum=o.momentum,
+                               weight_decay=o.weight_decay)
+
+
 def code_version() -> str:
     """``git describe --always --dirty`` of the source tree, else the installed package version."""
     try:
@@ -151,8 +159,7 @@ class Trainer:
             ids = [self.where.device.index] if self.where.device.type == "cuda" else None
             self.model = nn.parallel.DistributedDataParallel(self.module, device_ids=ids)
         params = [p for p in self.module.parameters() if p.requires_grad]
-        self.optimizer = torch.optim.RMSprop(params, lr=o.lr, alpha=o.alpha, eps=o.eps, momentum=o.momentum,
-                                             weight_decay=o.weight_decay) if params else None
+        self.optimizer = make_optimizer(params, o) if params else None
         self.generator = torch.Generator().manual_seed(config.seed * 1009 + self.where.rank)
         self.sampler = DistributedSampler(task.train, num_replicas=self.where.world, rank=self.where.rank,
                                           shuffle=True, seed=config.seed)

@@ -103,10 +103,15 @@ def num_channels(mode: Mode, num_joints: int) -> int:
 def _check_mode(mode: str, missing: str = "zero") -> None:
     if mode not in MODES:
         raise ConfigError(f"semantic channel mode must be one of {MODES}, got {mode!r}")
+    check_missing(mode, missing)
+
+
+def check_missing(mode: str, missing: str, where: str = "semantic channels") -> None:
+    """ConfigError (prefixed by ``where``) unless ``missing`` is a rule that ``mode`` takes."""
     if missing not in MISSING:
-        raise ConfigError(f"semantic channel missing rule must be one of {MISSING}, got {missing!r}")
+        raise ConfigError(f"{where}: the missing-joint rule must be one of {MISSING}, got {missing!r}")
     if missing == "abstain" and mode not in ("groups", "limbs", "per_joint"):
-        raise ConfigError(f"missing='abstain' applies to the groups, limbs and per_joint modes, not {mode!r}")
+        raise ConfigError(f"{where}: missing='abstain' applies to the groups, limbs and per_joint modes, not {mode!r}")
 
 
 def _abstain(channels: np.ndarray, joint_peaks: np.ndarray, mode: str, threshold: float,

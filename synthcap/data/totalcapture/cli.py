@@ -58,6 +58,10 @@ def add_import_parser(subparsers: argparse._SubParsersAction) -> argparse.Argume
     p.add_argument("--subtraction-presmooth", type=float, default=d.subtraction_presmooth, help="Gaussian pre-smoothing, px")
     p.add_argument("--detections", default=d.detections, help="OpenPose folder (one sub-folder per camera) or .npz")
     p.add_argument("--semantic-mode", default=d.semantic_mode, help="semantic channel mode (as synthetic takes)")
+    p.add_argument("--semantic-missing", choices=("zero", "abstain"), default=d.semantic_missing,
+                   help="a camera that misses a joint: zero its channel, or abstain (as [vision] semantic_missing)")
+    p.add_argument("--semantic-sigma", type=float, default=d.semantic_sigma,
+                   help="belief width factor (as [vision] semantic_sigma; match the synthetic pretraining data)")
     p.add_argument("--imu-calibration", choices=IMU_CALIBRATIONS, default=d.imu_calibration,
                    help="the dataset's calib_imu files, or estimate from the first --calibration-frames frames")
     p.add_argument("--calibration-frames", type=int, default=d.calibration_frames)
@@ -78,7 +82,8 @@ def options_from_args(args: argparse.Namespace) -> TotalCaptureOptions:
         cameras=args.cameras, matte=args.matte, matte_snap=args.matte_snap, clean_plate=args.clean_plate, plate_samples=args.plate_samples,
         subtraction_threshold=args.subtraction_threshold, subtraction_presmooth=args.subtraction_presmooth,
         detections=args.detections,
-        semantic_mode=args.semantic_mode, imu_calibration=args.imu_calibration,
+        semantic_mode=args.semantic_mode, semantic_missing=args.semantic_missing, semantic_sigma=args.semantic_sigma,
+        imu_calibration=args.imu_calibration,
         calibration_frames=args.calibration_frames, frame_step=args.frame_step, max_frames=args.max_frames,
         offsets=dict(args.offset), width=args.width, pvh=args.pvh, rgb=args.rgb,
     )  # fmt: skip

@@ -45,6 +45,9 @@ class TotalCaptureOptions:
             OpenPose ``*_keypoints.json`` files, or an ``.npz`` (:mod:`.detections`); ``""``:
             no semantic channel (the PVH is then the matte channel only).
         semantic_mode: channel mode of :mod:`synthcap.vision.semantic` (as synthetic takes).
+        semantic_missing, semantic_sigma: what a camera that misses a joint does to its
+            channel (``zero`` or ``abstain``) and the belief width factor, as the synthetic
+            ``[vision]`` keys: a net pretrained on synthetic takes needs the same channels.
         imu_calibration: ``"files"`` (the sequence's ``calib_imu_ref/bone`` files) or
             ``"estimate"`` (re-estimated from the IMU and Vicon orientations of the first
             ``calibration_frames`` frames: :func:`synthcap.imu.calibration.calibrate_from_motion`).
@@ -70,6 +73,8 @@ class TotalCaptureOptions:
     subtraction_presmooth: float = 1.0
     detections: str = ""
     semantic_mode: str = "groups"
+    semantic_missing: str = "zero"
+    semantic_sigma: float = 1.0
     imu_calibration: str = "files"
     calibration_frames: int = 600
     frame_step: int = 1
@@ -92,10 +97,13 @@ class TotalCaptureOptions:
         if self.imu_calibration not in IMU_CALIBRATIONS:
             raise ConfigError(
                 f"TotalCaptureOptions.imu_calibration must be one of {IMU_CALIBRATIONS}, got {self.imu_calibration!r}")
-        from synthcap.vision.semantic import MODES
+        from synthcap.vision.semantic import MODES, check_missing
 
         if self.semantic_mode not in MODES:
             raise ConfigError(f"TotalCaptureOptions.semantic_mode must be one of {MODES}, got {self.semantic_mode!r}")
+        check_missing(self.semantic_mode, self.semantic_missing, "TotalCaptureOptions.semantic_missing")
+        if not self.semantic_sigma > 0:
+            raise ConfigError(f"TotalCaptureOptions.semantic_sigma must be > 0, got {self.semantic_sigma!r}")
         for name, low in (("plate_samples", 1), ("calibration_frames", 2), ("frame_step", 1), ("max_frames", 0),
                           ("width", 0)):  # fmt: skip
             value = getattr(self, name)

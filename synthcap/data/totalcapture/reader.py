@@ -310,7 +310,9 @@ class TotalCaptureTake:
 
             det = self.detections.at(video_frame, self.cameras, self.native)
             w, h = self.sizes[0]
-            semantic = semantic_channels_from_detections(det, w, h, self.options.semantic_mode)
+            o = self.options
+            semantic = semantic_channels_from_detections(det, w, h, o.semantic_mode, sigma=det.sigma * o.semantic_sigma,
+                                                         missing=o.semantic_missing)
         imu = self._imu
         return Sample(
             take=self.info, index=t, mattes=self._mattes(images, plates), joints=self.joints[t].copy(),
