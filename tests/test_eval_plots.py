@@ -83,7 +83,7 @@ def test_per_frame_plot_is_written_with_one_line_per_method(tmp_path):
     errors["Tri-CPM"][50:55] = np.nan  # gaps are allowed
     path = plot_per_frame_errors(errors, tmp_path / "take_errors.png", "walk", fps=60)
     image = read_rgb(path)
-    assert image.shape == (320, 800, 3)
+    assert image.shape == (360, 1000, 3)
     for k in range(2):
         colour = np.array(method_colour(k))
         assert (np.abs(image.astype(int) - colour).max(axis=-1) < 30).sum() > 300  # the curve's pixels

@@ -153,18 +153,19 @@ def plot_per_frame_errors(errors: Mapping[str, np.ndarray], path: str | Path, ti
 
     if not errors:
         raise InputFormatError("plot_per_frame_errors: no methods to plot")
-    fig, ax = plt.subplots(figsize=(8, 3.2), dpi=100)
+    fig, ax = plt.subplots(figsize=(10, 3.6), dpi=100)
     try:
         for k, (name, e) in enumerate(errors.items()):
+            style = ("-", "--", ":")[k // len(METHOD_COLOURS) % 3]  # the colours repeat
             e = np.asarray(e, dtype=np.float64)
             x = np.arange(len(e)) / fps if fps else np.arange(len(e))
             mean = np.nanmean(e) if np.isfinite(e).any() else np.nan
-            ax.plot(x, e, color=np.array(method_colour(k)) / 255, lw=1.2, label=f"{name} ({mean:.1f} mm)")
+            ax.plot(x, e, style, color=np.array(method_colour(k)) / 255, lw=1.2, label=f"{name} ({mean:.1f} mm)")
         ax.set_xlabel("time (s)" if fps else "frame")
         ax.set_ylabel("MPJPE (mm)")
         ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0)
         if title:
             ax.set_title(title, fontsize=10)
         fig.tight_layout()
