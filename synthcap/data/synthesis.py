@@ -511,6 +511,7 @@ class _Vision:
             patch_depth = np.zeros((len(self._cameras), len(TC17), (2 * self._radius + 1) ** 2), np.float32)
         det = simulate_detections(joints[self._tc17], self.scene.cameras, self.detector, rng,
                                   labels, depth, TC17, tuple(self.scene.segment_names), patch_depth)
+        # The canvas clears only the windows it drew; abstaining views fill whole channels.
         if recycle and self.spec.semantic_mode in GROUPINGS and self.spec.semantic_missing == "zero":
             if self._canvas is None:
                 self._canvas = GroupChannelCanvas(len(self._cameras), self.spec.width, self.spec.height_px,

@@ -72,7 +72,7 @@ class _Int8Cells(nn.Module):
 
         from synthcap.predict.pipeline import float_cells
 
-        self.net, self.config, self.readout = lstm, lstm.config, lstm.readout
+        self.net, self.config = lstm, lstm.config
         self.cells = []
         for (input_term, hidden_term, bias) in float_cells(lstm.lstm):
             w_ih, w_hh = input_term.keywords["weight"], hidden_term.keywords["weight"]
