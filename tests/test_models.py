@@ -133,6 +133,22 @@ def test_fusion_layers():
         plain(vision, imu[:, :16])
 
 
+def test_learned_mix_fusion_starts_at_the_average_and_learns_the_vision_weight():
+    vision, imu = torch.randn(4, 17, 3), torch.randn(4, 17, 3)
+    fusion = DenseFusion(FusionConfig(mix="learned"))
+    for p in fusion.net[-1].parameters():
+        torch.nn.init.zeros_(p)
+    torch.testing.assert_close(fusion(vision, imu), 0.5 * (vision + imu))
+    (fusion(vision, imu) - imu).square().sum().backward()
+    assert fusion.vision_weight.grad is not None and fusion.vision_weight.grad.abs().min() > 0
+    with torch.no_grad():
+        fusion.vision_weight.zero_()
+    torch.testing.assert_close(fusion(vision, imu), imu)
+    assert "vision_weight" not in DenseFusion(FusionConfig()).state_dict()
+    with pytest.raises(ConfigError, match="mix"):
+        FusionConfig(mix="median")
+
+
 def test_fused_model_end_to_end_shape():
     model = FusedPoseModel(_pvh_net("small", 2), _lstm("small"), _lstm("small", 52), DenseFusion(FusionConfig()))
     out = model(torch.rand(2, 5, 2, G, G, G), torch.randn(2, 5, 52))

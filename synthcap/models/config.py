@@ -83,17 +83,23 @@ class TemporalConfig:
 class FusionConfig:
     """Dense fusion (Sec. 3.6): both streams' joint vectors -> ``hidden`` units (ReLU) -> joint vector.
 
-    residual: add the read-out to the streams' average (a correction of the averaged fusion;
+    residual: add the read-out to a mix of the two streams (a correction of that mix;
         ``false`` is the plain dense layer of the paper).
+    mix: the mix ``residual`` corrects: ``"average"`` (the averaged fusion) or ``"learned"``
+        (``imu + w * (vision - imu)`` with one learnt weight ``w`` per joint coordinate,
+        starting at 0.5: how far to trust the vision stream, learnt with the layer).
     """
 
     hidden: int = 64
     joints: int = 17
     residual: bool = True
+    mix: str = "average"
 
     def __post_init__(self) -> None:
         if self.hidden < 1 or self.joints < 1:
             raise ConfigError(f"FusionConfig: positive sizes expected, got {self}")
+        if self.mix not in ("average", "learned"):
+            raise ConfigError(f"FusionConfig.mix: expected 'average' or 'learned', got {self.mix!r}")
 
 
 PRESETS: dict[str, dict[str, Any]] = {

@@ -1,7 +1,7 @@
 """Modality fusion (Sec. 3.6) and the end-to-end model of Fig. 3.
 
 :class:`DenseFusion`: concatenated vision and IMU joint vectors -> 64 units (ReLU) -> joint
-vector (with ``residual``, added to the streams' average). :class:`AveragedFusion`: the
+vector (with ``residual``, added to the streams' average or to a learnt per-coordinate mix). :class:`AveragedFusion`: the
 naive average baseline. :class:`FusedPoseModel`: PVH convnet per frame -> vision LSTM, IMU
 input -> IMU LSTM, then fusion; the end-to-end fine-tuning stage trains it whole.
 All joints ``(B, J, 3)`` root-relative metres.
@@ -33,12 +33,18 @@ class DenseFusion(nn.Module):
         self.config = config
         n = 3 * config.joints
         self.net = nn.Sequential(nn.Linear(2 * n, config.hidden), nn.ReLU(inplace=True), nn.Linear(config.hidden, n))
+        if config.residual and config.mix == "learned":
+            self.vision_weight = nn.Parameter(torch.full((config.joints, 3), 0.5))
 
     def forward(self, vision: torch.Tensor, imu: torch.Tensor) -> torch.Tensor:
         _check_pair(vision, imu, self.config.joints)
         b = vision.shape[0]
         out = self.net(torch.cat([vision.reshape(b, -1), imu.reshape(b, -1)], dim=1)).view_as(vision)
-        return out + 0.5 * (vision + imu) if self.config.residual else out
+        if not self.config.residual:
+            return out
+        if self.config.mix == "learned":
+            return out + imu + self.vision_weight * (vision - imu)
+        return out + 0.5 * (vision + imu)
 
 
 class AveragedFusion(nn.Module):
