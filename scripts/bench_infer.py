@@ -18,9 +18,12 @@ eager nets, and the whole streaming pipeline with a per-part split, plain (defau
 eager), with 1 thread, with the fastest setting found, and with that setting plus the IMU
 branch (solve + IMU LSTM, and the vision LSTM's hidden-state terms) in a worker thread beside
 the PVH and the convnet (at the best thread
-count and at 1 intra-op thread per branch), and that plus the opt-in (output-changing) int8 LSTM
-cells; frames/s against the paper's 25 fps, and the largest output difference of each network
-variant from the plain nets.
+count and at 1 intra-op thread per branch), and that plus the opt-in (output-changing)
+:data:`~synthcap.predict.speed.LOSSY_OPTIONS` (int8 LSTM cells, bf16 convnet); then
+:meth:`~synthcap.predict.pipeline.PosePipeline.stream` with the convnet and the vision LSTM in a
+second process (:class:`~synthcap.predict.vision_process.VisionProcess`), with the fastest
+same-outputs option and with the lossy ones; frames/s against the paper's 25 fps, and the
+largest output difference of each variant from the plain nets.
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ from synthcap.models import DenseFusion, JointLSTM, PVHNet, model_preset
 from synthcap.solve.take_solve import solve_take
 from synthcap.predict.pipeline import LookbackStream, PipelineCheckpoints, PipelineNets, PosePipeline
 from synthcap.predict.speed import LOSSY_OPTIONS, SPEED_OPTIONS, speed_up
+from synthcap.predict.vision_process import VisionProcess
 
 WARMUP = 3
 
@@ -184,19 +188,46 @@ def main() -> None:
 
     print("\nend to end, streaming step() (PVH from mattes + semantic, full IMU solve, networks):")
     fastest = (best,) if best else ()
+    reference = None
     for label, threads, options, parallel in (("plain", default_threads, (), False), ("1 thread", 1, (), False),
                                               ("fastest", best_threads, fastest, False),
                                               ("+parallel", best_threads, fastest, True),
                                               ("+parallel", 1, fastest, True),
-                                              ("+int8", best_threads, fastest + LOSSY_OPTIONS, True)):
+                                              ("+lossy", best_threads, fastest + LOSSY_OPTIONS, True)):
         _threads(threads)
         fast = PosePipeline(PipelineCheckpoints(), speed_up(nets, options) if options else nets)
         fast.parallel = parallel
-        per, total, _ = stream(fast, take)
+        per, total, outputs = stream(fast, take)
+        reference = reference or outputs
         branches = "IMU branch in a worker thread" if parallel else "sequential"
-        print(f"  {label:9s} ({threads} thread(s), {', '.join(options) or 'eager nets'}, {branches}) {_fps(total)}")
+        print(f"  {label:9s} ({threads} thread(s), {', '.join(options) or 'eager nets'}, {branches}) {_fps(total)}"
+              f"  max |diff| {_max_diff(outputs, reference):.1e} m")
         print("      per part: " + ", ".join(f"{k} {1000 * v:.1f} ms" for k, v in per.items()))
+    print("\nend to end, stream() with the convnet and the vision LSTM in a second process (1 thread in each; a "
+          "warm-up pass, then the take timed whole):")
+    for label, options in (("2 processes", fastest), ("+lossy", fastest + LOSSY_OPTIONS)):
+        total, outputs = two_processes(nets, options, take)
+        print(f"  {label:11s} ({', '.join(options) or 'eager nets'}) {_fps(total)}  max |diff| "
+              f"{_max_diff(outputs, reference):.1e} m")
     _threads(default_threads)
+
+
+def two_processes(nets: PipelineNets, options: tuple[str, ...], take) -> tuple[float, list[dict]]:
+    """Seconds per frame of :meth:`PosePipeline.stream` with a :class:`VisionProcess`
+    (1 torch thread per process), and the outputs."""
+    _threads(1)
+    pipeline = PosePipeline(PipelineCheckpoints(), speed_up(nets, options) if options else nets)
+    with VisionProcess(nets.pvh_net, nets.lstm_vision, nets.lookback, options, threads=1) as worker:
+        pipeline.vision_process = worker
+        list(pipeline.stream(take))
+        start = time.perf_counter()
+        outputs = list(pipeline.stream(take))
+        return (time.perf_counter() - start) / take.num_frames, outputs
+
+
+def _max_diff(outputs: list[dict], reference: list[dict], first: int = 0) -> float:
+    """Largest difference of any row's joints from the reference stream's (frames from ``first``)."""
+    return max(float(np.abs(o[r] - ref[r]).max()) for o, ref in zip(outputs[first:], reference[first:]) for r in o)
 
 
 if __name__ == "__main__":

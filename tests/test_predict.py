@@ -181,16 +181,19 @@ def test_bad_checkpoints_and_out_of_order_frames_are_refused(trained, tmp_path):
 def test_infer_command_streams_takes_into_predictions(trained, tmp_path):
     parser = argparse.ArgumentParser()
     add_infer_parser(parser.add_subparsers())
-    args = parser.parse_args(["infer", str(trained / "tiny.h5"), "--checkpoint", str(checkpoint_path(trained / "fusion")),
-                              "--out", str(tmp_path / "pred.npz"), "--rows", "dense_fusion", "Solved IMU", "--no-progress",
-                              "--threads", "1", "--speed", "mkldnn", "--parallel"])
-    assert args.func(args) == 0
-    files = output_paths(tmp_path / "pred.npz", (SOLVED_IMU, DENSE))
     with open_take(trained / "tiny.h5") as take:
         batch = PosePipeline.load(checkpoint_path(trained / "fusion")).predict_take(take)
-    for row, path in files.items():
-        with np.load(path) as z:
-            np.testing.assert_allclose(z["tiny"], batch[row], atol=1e-5)
+    for speed in (["--threads", "1", "--speed", "mkldnn", "--parallel"],
+                  ["--speed", "optimize_for_inference", "--vision-process"]):
+        args = parser.parse_args(["infer", str(trained / "tiny.h5"), "--checkpoint", str(checkpoint_path(trained / "fusion")),
+                                  "--out", str(tmp_path / "pred.npz"), "--rows", "dense_fusion", "Solved IMU",
+                                  "--no-progress", *speed])
+        assert args.func(args) == 0
+        for row, path in output_paths(tmp_path / "pred.npz", (SOLVED_IMU, DENSE)).items():
+            with np.load(path) as z:
+                np.testing.assert_allclose(z["tiny"], batch[row], atol=1e-5, err_msg=f"{speed} {row}")
+    with pytest.raises(SystemExit):
+        parser.parse_args(["infer", "x.h5", "--checkpoint", "c.pt", "--out", "p.npz", "--parallel", "--vision-process"])
     args = parser.parse_args(["infer", str(trained / "tiny.h5"), "--checkpoint", str(checkpoint_path(trained / "lstm_imu")),
                               "--out", str(tmp_path / "one.npz"), "--rows", "PVH"])
     with pytest.raises(ConfigError, match="available"):
@@ -298,3 +301,60 @@ def test_int8_lstm_cells_are_opt_in_and_close(trained):
     for row in (PVH_LSTM, IMU_LSTM, DENSE):
         error = np.abs(got[row] - reference[row]).max()
         assert 0 < error < 5e-3, row  # metres
+
+
+def test_bf16_convnet_is_opt_in_and_close(trained):
+    from synthcap.predict.speed import LOSSY_OPTIONS, SPEED_OPTIONS, speed_up
+
+    assert "convnet_bf16" in LOSSY_OPTIONS and "convnet_bf16" not in SPEED_OPTIONS
+    plain = PosePipeline.load(checkpoint_path(trained / "fusion"))
+    with open_take(trained / "tiny.h5") as take:
+        reference = _stream(plain, take)
+        got = _stream(PosePipeline(plain.checkpoints, speed_up(plain.nets, ("convnet_bf16", "jit_freeze"))), take)
+    np.testing.assert_array_equal(got[SOLVED_IMU], reference[SOLVED_IMU])
+    for row in (PVH, PVH_LSTM, DENSE):
+        error = np.abs(got[row] - reference[row]).max()
+        assert 0 < error < 5e-3, row  # metres
+    with pytest.raises(ConfigError, match="convnet_bf16"):
+        speed_up(plain.nets, ("convnet_bf16", "mkldnn"))
+
+
+def test_vision_process_streams_the_numbers_of_step(trained):
+    """Two-process streaming: the same rows as step(), take after take, after a stream left
+    unfinished, with the worker applying speed options itself; a failing worker's error
+    reaches the caller."""
+    from synthcap.predict import VisionProcess
+    from synthcap.predict.speed import speed_up
+
+    plain = PosePipeline.load(checkpoint_path(trained / "fusion"))
+    with open_take(trained / "tiny.h5") as take:
+        reference = _stream(plain, take)
+        pipeline = PosePipeline(plain.checkpoints, plain.nets)
+        with VisionProcess(plain.nets.pvh_net, plain.nets.lstm_vision, plain.nets.lookback, ("mkldnn",)) as worker:
+            pipeline.vision_process = worker
+            for _ in range(2):
+                got = list(pipeline.stream(take))
+                for row in ROWS:
+                    np.testing.assert_allclose(np.stack([f[row] for f in got]), reference[row], atol=1e-5, err_msg=row)
+            for t, _ in enumerate(pipeline.stream(take)):
+                if t == 2:
+                    break
+            got = list(pipeline.stream(take))
+            np.testing.assert_allclose(np.stack([f[DENSE] for f in got]), reference[DENSE], atol=1e-5)
+            pipeline.parallel = True
+            with pytest.raises(ConfigError, match="alternatives"):
+                next(pipeline.stream(take))
+            with pytest.raises(InputFormatError, match="expected a"):
+                worker.send(torch.zeros(2, 8, 8, 8))
+            worker._conn.send(("frame", np.zeros(worker.volume_shape, np.float64)))  # what send() never sends
+            worker.pending += 1
+            with pytest.raises(RuntimeError, match="vision worker process failed(.|\n)*Traceback"):
+                worker.receive()
+        with VisionProcess(plain.nets.pvh_net, None, plain.nets.lookback) as worker:
+            worker._process.kill()
+            worker._process.join()
+            with pytest.raises(RuntimeError, match="died"):
+                worker.send(torch.zeros(worker.volume_shape))
+                worker.receive()
+    with pytest.raises(ConfigError, match="plain synthcap networks"):
+        VisionProcess(speed_up(plain.nets, ("jit_freeze",)).pvh_net, None, 5)

@@ -38,14 +38,19 @@ def add_infer_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
     p.add_argument("--speed", nargs="*", default=[], metavar="OPTION",
                    help="CPU speed options for the networks (synthcap.predict.speed): channels_last_3d, mkldnn, "
                    "jit_freeze, optimize_for_inference keep the outputs; lstm_int8 (int8 LSTM cells) changes them")
-    p.add_argument("--parallel", action="store_true", help="run the IMU branch (solve + IMU LSTM) and the vision "
-                   "LSTM's hidden-state terms in a worker thread beside the PVH and the convnet (same numbers)")
+    branch = p.add_mutually_exclusive_group()
+    branch.add_argument("--parallel", action="store_true", help="run the IMU branch (solve + IMU LSTM) and the vision "
+                        "LSTM's hidden-state terms in a worker thread beside the PVH and the convnet (same numbers)")
+    branch.add_argument("--vision-process", action="store_true", help="run the convnet and the vision LSTM in a second "
+                        "process, a frame behind the PVH and the IMU branch (same numbers; CPU; the fastest on 2+ "
+                        "cores, with --threads 1 in each process by default)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run_infer)
     return p
 
 
 def run_infer(args: argparse.Namespace) -> int:
+    import contextlib
     import dataclasses
 
     import torch
@@ -54,6 +59,7 @@ def run_infer(args: argparse.Namespace) -> int:
     from synthcap.data.hdf5_take import open_take, take_paths
     from synthcap.predict.pipeline import PipelineCheckpoints, PosePipeline, write_predictions
     from synthcap.predict.speed import speed_up
+    from synthcap.predict.vision_process import VisionProcess
 
     paths = take_paths(args.takes)
     checkpoints = PipelineCheckpoints.from_checkpoint(args.checkpoint)
@@ -64,20 +70,26 @@ def run_infer(args: argparse.Namespace) -> int:
         solve = dataclasses.replace(solve, method=args.solve)
     pipeline = PosePipeline.load(dataclasses.replace(checkpoints, solve=solve), args.device)
     rows = select_rows(pipeline.rows, args.rows)
-    if args.threads:
-        torch.set_num_threads(args.threads)
-    nets = speed_up(pipeline.nets, args.speed) if args.speed else pipeline.nets
-    if rows != pipeline.rows or args.speed:  # run only the parts the rows need
-        pipeline = PosePipeline(pipeline.checkpoints, nets, pipeline.device, rows)
+    threads = args.threads or (1 if args.vision_process else 0)
+    if threads:
+        torch.set_num_threads(threads)
+    if rows != pipeline.rows:  # run only the parts the rows need
+        pipeline = PosePipeline(pipeline.checkpoints, pipeline.nets, pipeline.device, rows)
+    plain = pipeline.nets
+    if args.speed:
+        pipeline = PosePipeline(pipeline.checkpoints, speed_up(plain, args.speed), pipeline.device, rows)
     pipeline.parallel = args.parallel
-    per_row: dict[str, dict] = {row: {} for row in rows}
-    for path in paths:
-        with open_take(path) as take:
-            pipeline.start(take)
-            frames = [pipeline.step(take.sample(t)) for t in
-                      tqdm(range(take.num_frames), desc=take.info.name, unit="frame", disable=args.no_progress)]
-            for row in rows:
-                per_row[row][take.info.name] = _stack(frames, row)
+    with contextlib.ExitStack() as stack:
+        if args.vision_process and plain.pvh_net is not None:
+            pipeline.vision_process = stack.enter_context(
+                VisionProcess(plain.pvh_net, plain.lstm_vision, plain.lookback, args.speed, threads or 1))
+        per_row: dict[str, dict] = {row: {} for row in rows}
+        for path in paths:
+            with open_take(path) as take:
+                frames = list(tqdm(pipeline.stream(take), total=take.num_frames, desc=take.info.name, unit="frame",
+                                   disable=args.no_progress))
+                for row in rows:
+                    per_row[row][take.info.name] = _stack(frames, row)
     outputs = output_paths(args.out, rows)
     for row in rows:
         write_predictions(outputs[row], per_row[row])

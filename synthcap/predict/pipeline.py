@@ -27,8 +27,10 @@ do not observe the root position). Evaluation is root-relative, so the root does
 :meth:`PosePipeline.predict_take` computes a whole take batched and gives the numbers of
 :meth:`PosePipeline.step` called frame by frame (float tolerance). Speed: ``parallel`` runs the
 IMU branch and the vision LSTM's hidden-state terms (:meth:`LookbackStream.prepare`) in a worker
-thread beside the PVH and the convnet; :mod:`synthcap.predict.speed` has the
-CPU options for the nets; ``scripts/bench_infer.py`` measures them.
+thread beside the PVH and the convnet; :meth:`PosePipeline.stream` with a ``vision_process``
+runs the convnet and the vision LSTM in a second process, a frame behind
+(:mod:`synthcap.predict.vision_process`); :mod:`synthcap.predict.speed` has the CPU options
+for the nets; ``scripts/bench_infer.py`` measures them.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ import time
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 import torch
@@ -347,6 +349,9 @@ class PosePipeline:
         # worker thread beside the PVH and the convnet (same numbers; faster when a core is free).
         self.parallel = False
         self._pool = None
+        # A synthcap.predict.vision_process.VisionProcess running the convnet and the vision
+        # LSTM for stream() (the caller starts and closes it).
+        self.vision_process = None
 
     @classmethod
     def load(cls, checkpoints: PipelineCheckpoints | str | Path, device: str | torch.device = "cpu",
@@ -428,10 +433,44 @@ class PosePipeline:
             out, root = self._vision_branch(st, sample, clock)
             imu_out, _ = self._imu_branch(st, sample, clock.timings, clock)
         out.update(imu_out)
-        out.update(self._fused(out, single=True))
-        result = {r: out[r].detach().cpu().numpy().astype(np.float64) + root for r in self.rows}
+        result = self._result(out, root)
         clock("fusion")
         return result
+
+    def _result(self, streams: dict[str, torch.Tensor], root: np.ndarray) -> dict[str, np.ndarray]:
+        """One frame's stream outputs + the fusion -> row -> ``(J, 3)`` world metres."""
+        streams.update(self._fused(streams, single=True))
+        return {r: streams[r].detach().cpu().numpy().astype(np.float64) + root for r in self.rows}
+
+    def stream(self, take: Take) -> Iterator[dict[str, np.ndarray]]:
+        """Every frame of ``take`` in order, as :meth:`step` gives them. With a
+        :attr:`vision_process`, frame t's convnet and vision LSTM run in it while this process
+        computes frame t + 1's PVH and IMU branch (:mod:`synthcap.predict.vision_process`):
+        the same numbers, a frame yielded one frame later."""
+        self.start(take)
+        if self.vision_process is None or not self.needs_volume:
+            for t in range(take.num_frames):
+                yield self.step(take.sample(t))
+            return
+        if self.parallel:
+            raise ConfigError("stream(): a vision process and the parallel IMU thread are alternatives; choose one")
+        st, worker, in_flight = self._take, self.vision_process, []
+        worker.reset()
+        with torch.inference_mode():
+            for t in range(take.num_frames + 1):
+                if t < take.num_frames:
+                    sample = take.sample(t)
+                    st.next += 1
+                    volume, root = self._volume(st, sample)
+                    worker.send(self._channels(volume))
+                    in_flight.append((self._imu_branch(st, sample, None)[0], root))
+                if t > 0:
+                    out, root = in_flight.pop(0)
+                    out[PVH], pvh_lstm = worker.receive()
+                    if pvh_lstm is not None:
+                        out[PVH_LSTM] = pvh_lstm
+                    yield self._result(out, root)
+        self._take = None  # the worker's LSTM state is this take's: step() must start afresh
 
     def _vision_branch(self, st: _TakeState, sample: Sample, clock: "_Clock",
                        worker=None) -> tuple[dict[str, torch.Tensor], np.ndarray]:

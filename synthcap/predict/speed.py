@@ -18,7 +18,11 @@ against the plain eager nets in the same run):
 - ``lstm_int8``: the streamed LSTM cells' matrix products in int8 (dynamic quantisation:
   weights per output row, each product's input per call; a quarter of the weight bytes, which
   bound the streamed LSTMs, and small enough for the CPU cache). Streaming (:meth:`step`) only:
-  :meth:`~synthcap.predict.pipeline.PosePipeline.predict_take` keeps the float LSTMs.
+  :meth:`~synthcap.predict.pipeline.PosePipeline.predict_take` keeps the float LSTMs;
+- ``convnet_bf16``: the convnet's weights and activations in bfloat16 (NDHWC), its output back
+  in float32: half the bytes and oneDNN's bf16 kernels on CPUs with AVX512-BF16 or AMX (on
+  others bf16 is emulated and slower: measure with ``scripts/bench_infer.py``). Combines with
+  the trace options (they then trace the bf16 net), not with ``channels_last_3d`` / ``mkldnn``.
 """
 
 from __future__ import annotations
@@ -34,7 +38,7 @@ from torch import nn
 from synthcap.errors import ConfigError
 
 SPEED_OPTIONS = ("channels_last_3d", "mkldnn", "jit_freeze", "optimize_for_inference")
-LOSSY_OPTIONS = ("lstm_int8",)
+LOSSY_OPTIONS = ("lstm_int8", "convnet_bf16")
 
 
 class _ChannelsLast(nn.Module):
@@ -44,6 +48,17 @@ class _ChannelsLast(nn.Module):
 
     def forward(self, volume: torch.Tensor) -> torch.Tensor:
         return self.net(volume.contiguous(memory_format=torch.channels_last_3d))
+
+
+class _Bfloat16(nn.Module):
+    """A convnet run in bfloat16 on ``(B, C, G, G, G)`` float32 volumes; float32 joints out."""
+
+    def __init__(self, net: nn.Module):
+        super().__init__()
+        self.net = copy.deepcopy(net).to(torch.bfloat16).to(memory_format=torch.channels_last_3d)
+
+    def forward(self, volume: torch.Tensor) -> torch.Tensor:
+        return self.net(volume.to(torch.bfloat16).contiguous(memory_format=torch.channels_last_3d)).float()
 
 
 class _Mkldnn(nn.Module):
@@ -120,6 +135,10 @@ def speed_up(nets, options: Sequence[str]):
         volume = volume.to(next(nets.pvh_net.parameters()).device)
         if "mkldnn" in options and volume.device.type != "cpu":
             raise ConfigError("the mkldnn speed option is for CPU networks")
+    if "convnet_bf16" in options and out.pvh_net is not None:
+        if "channels_last_3d" in options or "mkldnn" in options:
+            raise ConfigError("convnet_bf16 replaces the convnet's layout: not with channels_last_3d or mkldnn")
+        out.pvh_net = _Bfloat16(out.pvh_net)
     if "channels_last_3d" in options and out.pvh_net is not None:
         out.pvh_net = _ChannelsLast(out.pvh_net)
     if "mkldnn" in options and out.pvh_net is not None:

@@ -1,0 +1,166 @@
+"""The vision networks (PVH convnet + vision LSTM) in a second process: two-process streaming.
+
+:meth:`~synthcap.predict.pipeline.PosePipeline.stream` with a :class:`VisionProcess` splits
+each frame's work in two halves that overlap across frames: this process computes frame t's
+PVH and its IMU branch (solve + IMU LSTM) while the worker runs the convnet and the vision LSTM
+of frame t - 1; the fusion of a frame runs here once both halves are in. A frame then costs
+the slower half instead of the sum (measured by ``scripts/bench_infer.py``: on a 2-core CPU
+the two halves of the ``paper`` config are about 37-40 ms each and do not slow each other
+down), at the price of one frame of latency. The worker runs the same modules on the same
+volumes in the same order, so the numbers are :meth:`~synthcap.predict.pipeline.PosePipeline.step`'s
+(float tolerance); threads could not give this, as the PVH and the solve hold Python's lock for
+much of their time.
+
+The worker is a spawned process (not forked: OpenMP thread pools do not survive a fork) that
+rebuilds the two networks from their configs and weights, applies the speed options itself
+(traced or quantised modules cannot be pickled) and answers one message per frame through a
+pipe. Volumes travel as float32 arrays (C x 30^3: 0.6 MB per frame). A worker that fails
+sends its traceback and the next :meth:`receive` raises it; one that dies is detected.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import traceback
+from typing import Sequence
+
+import numpy as np
+import torch
+
+from synthcap.errors import ConfigError, InputFormatError
+
+# Seconds between liveness checks while waiting for the worker.
+POLL_S = 1.0
+
+
+def _rebuild(net: torch.nn.Module | None):
+    """What rebuilds ``net`` in another process: its class, config and weights (not the
+    checkpoint dict a loaded net carries, optimiser state included)."""
+    if net is None:
+        return None
+    if not hasattr(net, "config"):
+        raise ConfigError(f"the vision process rebuilds plain synthcap networks, got a {type(net).__name__}: apply "
+                          "speed options through VisionProcess(speed=...), not before")
+    return type(net), net.config, {k: v.detach().cpu() for k, v in net.state_dict().items()}
+
+
+def _built(recipe):
+    if recipe is None:
+        return None
+    cls, config, weights = recipe
+    net = cls(config)
+    net.load_state_dict(weights)
+    return net.eval()
+
+
+def _serve(conn, pvh_net, lstm_vision, lookback: int, speed: tuple[str, ...], threads: int) -> None:
+    """The worker's loop: ``("frame", volume)`` -> ``("joints", pvh, pvh_lstm)``;
+    ``("reset",)`` starts a new take; ``("stop",)`` ends."""
+    try:
+        torch.set_num_threads(threads)
+        from synthcap.predict.pipeline import LookbackStream, PipelineNets
+        from synthcap.predict.speed import speed_up
+
+        nets = PipelineNets(pvh_net=_built(pvh_net), lstm_vision=_built(lstm_vision), lookback=lookback)
+        nets = speed_up(nets, speed) if speed else nets
+        new_stream = (lambda: LookbackStream(nets.lstm_vision, lookback)) if nets.lstm_vision is not None else (lambda: None)
+        stream = new_stream()
+        conn.send(("ready",))
+        with torch.inference_mode():
+            while True:
+                message = conn.recv()
+                if message[0] == "stop":
+                    return
+                if message[0] == "reset":
+                    stream = new_stream()
+                    continue
+                joints = nets.pvh_net(torch.from_numpy(message[1])[None])
+                lstm = None if stream is None else stream.push(joints.flatten()).numpy()
+                conn.send(("joints", joints[0].numpy(), lstm))
+    except Exception:  # everything goes back to the main process, which raises it
+        conn.send(("error", traceback.format_exc()))
+    finally:
+        conn.close()
+
+
+class VisionProcess:
+    """A worker process running a pipeline's convnet and vision LSTM (plain nets, as loaded;
+    ``speed``: :mod:`synthcap.predict.speed` options the worker applies; ``threads``: its torch
+    intra-op threads). Use as a context manager, or :meth:`close` it."""
+
+    def __init__(self, pvh_net: torch.nn.Module, lstm_vision: torch.nn.Module | None, lookback: int,
+                 speed: Sequence[str] = (), threads: int = 1):
+        recipes = (_rebuild(pvh_net), _rebuild(lstm_vision))
+        device = next(pvh_net.parameters()).device
+        if device.type != "cpu":
+            raise ConfigError(f"the vision process is for CPU inference (the networks are on {device})")
+        ctx = multiprocessing.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        self._process = ctx.Process(target=_serve, name="synthcap-vision", daemon=True,
+                                    args=(child, *recipes, lookback, tuple(speed), threads))
+        self._process.start()
+        child.close()
+        self.pending = 0  # frames sent and not yet received
+        cfg = pvh_net.config
+        self.volume_shape = (cfg.in_channels,) + (cfg.grid,) * 3
+        self._expect("ready")
+
+    def reset(self) -> None:
+        """Start a new take (the vision LSTM's windows restart; the answers to frames still in
+        flight, from a stream left unfinished, are dropped)."""
+        while self.pending:
+            self.receive()
+        self._conn.send(("reset",))
+
+    def send(self, volume: torch.Tensor) -> None:
+        """Queue one frame's volume ``(C, G, G, G)`` (the convnet's channels)."""
+        if tuple(volume.shape) != self.volume_shape:
+            raise InputFormatError(f"vision process: expected a {self.volume_shape} volume (the convnet's channels and "
+                                   f"grid), got {tuple(volume.shape)}")
+        try:
+            self._conn.send(("frame", np.ascontiguousarray(volume.detach().cpu().numpy(), np.float32)))
+        except (BrokenPipeError, ConnectionResetError):
+            self._process.join(1)
+            raise RuntimeError(f"the vision worker process died (exit code {self._process.exitcode}): cannot send "
+                               "it a frame") from None
+        self.pending += 1
+
+    def receive(self) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The oldest frame in flight's ``PVH`` and ``PVH-LSTM`` joints ``(J, 3)`` (None
+        without a vision LSTM)."""
+        _, pvh, lstm = self._expect("joints")
+        self.pending -= 1
+        return torch.from_numpy(pvh), None if lstm is None else torch.from_numpy(lstm)
+
+    def _expect(self, kind: str) -> tuple:
+        while not self._conn.poll(POLL_S):
+            if not self._process.is_alive():
+                raise RuntimeError(f"the vision worker process died (exit code {self._process.exitcode}) while this "
+                                   f"process waited for {kind!r}")
+        try:
+            message = self._conn.recv()
+        except EOFError:
+            raise RuntimeError(f"the vision worker process closed its pipe while this process waited for {kind!r}") from None
+        if message[0] == "error":
+            self.close()
+            raise RuntimeError(f"the vision worker process failed:\n{message[1]}")
+        return message
+
+    def close(self) -> None:
+        """Stop the worker (idempotent)."""
+        if self._process.is_alive():
+            try:
+                self._conn.send(("stop",))
+            except (BrokenPipeError, OSError):
+                pass
+            self._process.join(5)
+            if self._process.is_alive():
+                self._process.terminate()
+                self._process.join()
+        self._conn.close()
+
+    def __enter__(self) -> "VisionProcess":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
