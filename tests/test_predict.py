@@ -339,6 +339,8 @@ def test_vision_process_streams_the_numbers_of_step(trained):
             for t, _ in enumerate(pipeline.stream(take)):
                 if t == 2:
                     break
+            assert not torch.is_inference_mode_enabled()  # the stream's inference mode stays inside it
+            np.testing.assert_allclose(_stream(pipeline, take)[PVH_LSTM], reference[PVH_LSTM], atol=1e-5)  # step() afresh
             got = list(pipeline.stream(take))
             np.testing.assert_allclose(np.stack([f[DENSE] for f in got]), reference[DENSE], atol=1e-5)
             pipeline.parallel = True

@@ -18,7 +18,7 @@ import torch.nn.functional as F
 
 from synthcap.data.hdf5_take import read_pvh, write_take
 from synthcap.data.synthesis import TakeSpec, TakeSynthesizer
-from synthcap.errors import InputFormatError
+from synthcap.errors import ConfigError, InputFormatError
 from synthcap.models.augment import rotate_joints, rotate_volume, vertical_rotations
 from synthcap.models.config import stage_config_from_dict
 from synthcap.motion.joint_sets import TC17, TC21
@@ -141,8 +141,9 @@ def test_adam_with_batch_norm_learns_the_tiny_take(take, tmp_path):
     assert trainer.evaluate(trainer.task.train) < 0.7 * before  # eval mode: BN on running statistics
 
 
-@pytest.mark.parametrize("variant", [{}, {"model": {"pvh_net": {**TINY["pvh_net"], "batch_norm": True}}, "optim": {"optimizer": "adam"}}],
-                         ids=["rmsprop", "adam_batch_norm"])
+@pytest.mark.parametrize("variant", [{}, {"model": {"pvh_net": {**TINY["pvh_net"], "batch_norm": True}},
+                                          "optim": {"optimizer": "adam", "decay_from": 0.25}}],
+                         ids=["rmsprop", "adam_batch_norm_decay"])
 def test_resume_gives_the_same_parameters_as_an_uninterrupted_run(take, tmp_path, variant):
     # Augmentation on: the resumed run must also restore the augmentation RNG; 4 steps of
     # batch 4 cross an epoch boundary of the 10-frame take. The state dicts hold the
@@ -161,6 +162,21 @@ def test_resume_gives_the_same_parameters_as_an_uninterrupted_run(take, tmp_path
     fresh = Trainer(config, build_task(config))
     fresh.fit(2)
     assert not all(torch.equal(a[k], fresh.module.state_dict()[k]) for k in a)
+
+
+def test_learning_rate_decays_linearly_to_the_last_step(take, tmp_path):
+    from synthcap.models.config import OptimConfig
+    from synthcap.training.trainer import lr_factor
+
+    optim = OptimConfig(steps=10, decay_from=0.6)
+    assert [lr_factor(k, optim) for k in range(10)] == pytest.approx([1] * 6 + [1.0, 0.75, 0.5, 0.25])
+    assert {lr_factor(k, OptimConfig(steps=10)) for k in range(10)} == {1.0}
+    config = _config(take, tmp_path, "pvh_net", optim={"lr": 1e-3, "batch_size": 4, "steps": 4, "decay_from": 0.5})
+    trainer = Trainer(config, build_task(config))
+    trainer.fit()
+    assert trainer.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3 / 2)
+    with pytest.raises(ConfigError, match="decay_from"):
+        OptimConfig(decay_from=1.5)
 
 
 def _free_port() -> int:

@@ -165,7 +165,12 @@ class DataConfig:
 @dataclass(frozen=True)
 class OptimConfig:
     """The optimiser: ``rmsprop`` (the paper's for every stage; alpha, eps, momentum) or
-    ``adam`` (betas (0.9, 0.999), eps). batch_size is per process (DDP)."""
+    ``adam`` (betas (0.9, 0.999), eps). batch_size is per process (DDP).
+
+    decay_from: the fraction of ``steps`` after which the learning rate falls linearly to
+    zero at the last step (1.0, the default: constant, as in the paper). A function of the
+    step only, so a resumed run follows the same schedule.
+    """
 
     optimizer: str = "rmsprop"
     lr: float = 1e-3
@@ -176,8 +181,11 @@ class OptimConfig:
     grad_clip: float = 0.0
     batch_size: int = 32
     steps: int = 1000
+    decay_from: float = 1.0
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.decay_from <= 1.0:
+            raise ConfigError(f"optim.decay_from: expected a fraction of the steps in [0, 1], got {self.decay_from!r}")
         if self.optimizer not in OPTIMIZERS:
             raise ConfigError(f"optim.optimizer: expected one of {OPTIMIZERS}, got {self.optimizer!r}")
         if not (self.lr > 0 and self.batch_size >= 1 and self.steps >= 1 and self.grad_clip >= 0):

@@ -456,21 +456,25 @@ class PosePipeline:
             raise ConfigError("stream(): a vision process and the parallel IMU thread are alternatives; choose one")
         st, worker, in_flight = self._take, self.vision_process, []
         worker.reset()
-        with torch.inference_mode():
+        try:
             for t in range(take.num_frames + 1):
-                if t < take.num_frames:
-                    sample = take.sample(t)
-                    st.next += 1
-                    volume, root = self._volume(st, sample)
-                    worker.send(self._channels(volume))
-                    in_flight.append((self._imu_branch(st, sample, None)[0], root))
-                if t > 0:
+                with torch.inference_mode():  # not around the yield: the caller's code is not ours
+                    if t < take.num_frames:
+                        sample = take.sample(t)
+                        st.next += 1
+                        volume, root = self._volume(st, sample)
+                        worker.send(self._channels(volume))
+                        in_flight.append((self._imu_branch(st, sample, None)[0], root))
+                    if t == 0:
+                        continue
                     out, root = in_flight.pop(0)
                     out[PVH], pvh_lstm = worker.receive()
                     if pvh_lstm is not None:
                         out[PVH_LSTM] = pvh_lstm
-                    yield self._result(out, root)
-        self._take = None  # the worker's LSTM state is this take's: step() must start afresh
+                    result = self._result(out, root)
+                yield result
+        finally:
+            self._take = None  # the vision LSTM's state is the worker's: step() must start afresh
 
     def _vision_branch(self, st: _TakeState, sample: Sample, clock: "_Clock",
                        worker=None) -> tuple[dict[str, torch.Tensor], np.ndarray]:

@@ -28,6 +28,7 @@ import numpy as np
 import torch
 
 from synthcap.errors import ConfigError, InputFormatError
+from synthcap.models import JointLSTM, PVHNet
 
 # Seconds between liveness checks while waiting for the worker.
 POLL_S = 1.0
@@ -38,7 +39,7 @@ def _rebuild(net: torch.nn.Module | None):
     checkpoint dict a loaded net carries, optimiser state included)."""
     if net is None:
         return None
-    if not hasattr(net, "config"):
+    if type(net) not in (PVHNet, JointLSTM):
         raise ConfigError(f"the vision process rebuilds plain synthcap networks, got a {type(net).__name__}: apply "
                           "speed options through VisionProcess(speed=...), not before")
     return type(net), net.config, {k: v.detach().cpu() for k, v in net.state_dict().items()}

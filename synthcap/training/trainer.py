@@ -96,6 +96,13 @@ def fit_and_finish(trainer: "Trainer", steps: int | None = None) -> dict[str, fl
             dist.destroy_process_group()
 
 
+def lr_factor(step: int, optim: OptimConfig) -> float:
+    """The learning-rate multiplier of optimiser step ``step`` (0-based): 1 until
+    ``decay_from * steps``, then falling linearly, ``1 / n`` at the last of the ``n`` decay steps."""
+    start = optim.decay_from * optim.steps
+    return 1.0 if step < start else max(0.0, (optim.steps - step) / (optim.steps - start))
+
+
 def make_optimizer(params: list[nn.Parameter], o: OptimConfig) -> torch.optim.Optimizer:
     """The ``[optim]`` optimiser over ``params``."""
     if o.optimizer == "adam":
@@ -233,6 +240,9 @@ class Trainer:
         loss.backward()
         if self.config.optim.grad_clip > 0:
             nn.utils.clip_grad_norm_(self.module.parameters(), self.config.optim.grad_clip)
+        factor = lr_factor(self.step, self.config.optim)
+        for group in self.optimizer.param_groups:
+            group["lr"] = group.setdefault("initial_lr", group["lr"]) * factor
         self.optimizer.step()
         self.step += 1
         return {"loss": float(loss.detach()), "mpjpe_mm": float(mpjpe_mm(pred.detach(), target, valid))}
