@@ -225,9 +225,9 @@ def two_processes(nets: PipelineNets, options: tuple[str, ...], take) -> tuple[f
         return (time.perf_counter() - start) / take.num_frames, outputs
 
 
-def _max_diff(outputs: list[dict], reference: list[dict], first: int = 0) -> float:
-    """Largest difference of any row's joints from the reference stream's (frames from ``first``)."""
-    return max(float(np.abs(o[r] - ref[r]).max()) for o, ref in zip(outputs[first:], reference[first:]) for r in o)
+def _max_diff(outputs: list[dict], reference: list[dict]) -> float:
+    """Largest difference of any row's joints from the reference stream's."""
+    return max(float(np.abs(o[r] - ref[r]).max()) for o, ref in zip(outputs, reference) for r in o)
 
 
 if __name__ == "__main__":

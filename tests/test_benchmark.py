@@ -95,7 +95,12 @@ def test_tri_cpm_lstm_stage_trains_on_the_tiny_take(take, tmp_path):
     assert after < 0.5 * before, (before, after)
     from synthcap.training.cli_train import stage_done
 
-    assert stage_done(config) and not stage_done(config, steps=41)  # `synthcap train --skip-done`
+    longer = dataclasses.replace(config, optim=dataclasses.replace(config.optim, steps=41))
+    assert stage_done(config) and not stage_done(longer)  # `synthcap train --skip-done`
+    state = torch.load(checkpoint_path(config.out_dir), weights_only=False)
+    del state["config"]["optim"]["decay_from"]  # a checkpoint from before the field existed
+    torch.save(state, checkpoint_path(config.out_dir))
+    assert stage_done(config)
     assert not stage_done(_config(take, tmp_path, "lstm_vision", data={"vision_input": "tri_cpm"}))  # other config
     model = load_model(checkpoint_path(tmp_path / "lstm_vision"))
     assert model.checkpoint["model_meta"]["vision_input"] == "tri_cpm" and model.config.input_dim == 51

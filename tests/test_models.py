@@ -147,6 +147,8 @@ def test_learned_mix_fusion_starts_at_the_average_and_learns_the_vision_weight()
     assert "vision_weight" not in DenseFusion(FusionConfig()).state_dict()
     with pytest.raises(ConfigError, match="mix"):
         FusionConfig(mix="median")
+    with pytest.raises(ConfigError, match="residual"):
+        FusionConfig(mix="learned", residual=False)
 
 
 def test_fused_model_end_to_end_shape():

@@ -350,12 +350,13 @@ def test_vision_process_streams_the_numbers_of_step(trained):
                 worker.send(torch.zeros(2, 8, 8, 8))
             worker._conn.send(("frame", np.zeros(worker.volume_shape, np.float64)))  # what send() never sends
             worker.pending += 1
+            worker._process.join(30)  # it failed, sent its traceback and exited
             with pytest.raises(RuntimeError, match="vision worker process failed(.|\n)*Traceback"):
-                worker.receive()
+                worker.send(torch.zeros(worker.volume_shape))  # the next frame, as stream() sends it
         with VisionProcess(plain.nets.pvh_net, None, plain.nets.lookback) as worker:
             worker._process.kill()
             worker._process.join()
-            with pytest.raises(RuntimeError, match="died"):
+            with pytest.raises(RuntimeError, match="was killed"):
                 worker.send(torch.zeros(worker.volume_shape))
                 worker.receive()
     with pytest.raises(ConfigError, match="plain synthcap networks"):

@@ -168,15 +168,44 @@ def test_learning_rate_decays_linearly_to_the_last_step(take, tmp_path):
     from synthcap.models.config import OptimConfig
     from synthcap.training.trainer import lr_factor
 
-    optim = OptimConfig(steps=10, decay_from=0.6)
-    assert [lr_factor(k, optim) for k in range(10)] == pytest.approx([1] * 6 + [1.0, 0.75, 0.5, 0.25])
-    assert {lr_factor(k, OptimConfig(steps=10)) for k in range(10)} == {1.0}
+    assert [lr_factor(k, 0.6, 10) for k in range(10)] == pytest.approx([1] * 6 + [1.0, 0.75, 0.5, 0.25])
+    assert {lr_factor(k, 1.0, 10) for k in range(12)} == {1.0}  # constant, also past the end (a longer fit())
+    assert lr_factor(12, 0.5, 10) == 0.0
     config = _config(take, tmp_path, "pvh_net", optim={"lr": 1e-3, "batch_size": 4, "steps": 4, "decay_from": 0.5})
     trainer = Trainer(config, build_task(config))
     trainer.fit()
     assert trainer.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3 / 2)
     with pytest.raises(ConfigError, match="decay_from"):
         OptimConfig(decay_from=1.5)
+
+
+def test_train_command_steps_override_sets_the_schedule_and_skip_done(take, tmp_path, capsys):
+    from synthcap.cli import main
+
+    (tmp_path / "stage.toml").write_text(f"""
+stage = "lstm_imu"
+size = "small"
+out_dir = "run"
+seed = 3
+[data]
+train = "{take}"
+[model.temporal]
+hidden = 16
+[optim]
+batch_size = 4
+steps = 100
+decay_from = 0.5
+[log]
+progress = false
+checkpoint_every = 0
+""")
+    argv = ["train", str(tmp_path / "stage.toml"), "--root", str(tmp_path), "--steps", "4", "--device", "cpu"]
+    assert main(argv) == 0
+    state = torch.load(checkpoint_path(tmp_path / "run"), weights_only=False)
+    assert state["step"] == 4 and state["config"]["optim"]["steps"] == 4
+    assert state["optimizer"]["param_groups"][0]["lr"] == pytest.approx(1e-3 / 2)  # decayed over steps 2-3 of 4
+    assert main([*argv, "--skip-done"]) == 0
+    assert "already trained" in capsys.readouterr().out
 
 
 def _free_port() -> int:

@@ -100,6 +100,8 @@ class FusionConfig:
             raise ConfigError(f"FusionConfig: positive sizes expected, got {self}")
         if self.mix not in ("average", "learned"):
             raise ConfigError(f"FusionConfig.mix: expected 'average' or 'learned', got {self.mix!r}")
+        if self.mix == "learned" and not self.residual:
+            raise ConfigError("FusionConfig.mix = 'learned' is the base of the residual correction: it needs residual = true")
 
 
 PRESETS: dict[str, dict[str, Any]] = {

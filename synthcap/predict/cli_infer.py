@@ -70,17 +70,18 @@ def run_infer(args: argparse.Namespace) -> int:
         solve = dataclasses.replace(solve, method=args.solve)
     pipeline = PosePipeline.load(dataclasses.replace(checkpoints, solve=solve), args.device)
     rows = select_rows(pipeline.rows, args.rows)
-    threads = args.threads or (1 if args.vision_process else 0)
-    if threads:
-        torch.set_num_threads(threads)
     if rows != pipeline.rows:  # run only the parts the rows need
         pipeline = PosePipeline(pipeline.checkpoints, pipeline.nets, pipeline.device, rows)
     plain = pipeline.nets
+    worker = args.vision_process and plain.pvh_net is not None
+    threads = args.threads or (1 if worker else 0)
+    if threads:
+        torch.set_num_threads(threads)
     if args.speed:
         pipeline = PosePipeline(pipeline.checkpoints, speed_up(plain, args.speed), pipeline.device, rows)
     pipeline.parallel = args.parallel
     with contextlib.ExitStack() as stack:
-        if args.vision_process and plain.pvh_net is not None:
+        if worker:
             pipeline.vision_process = stack.enter_context(
                 VisionProcess(plain.pvh_net, plain.lstm_vision, plain.lookback, args.speed, threads or 1))
         per_row: dict[str, dict] = {row: {} for row in rows}

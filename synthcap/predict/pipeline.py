@@ -445,8 +445,9 @@ class PosePipeline:
     def stream(self, take: Take) -> Iterator[dict[str, np.ndarray]]:
         """Every frame of ``take`` in order, as :meth:`step` gives them. With a
         :attr:`vision_process`, frame t's convnet and vision LSTM run in it while this process
-        computes frame t + 1's PVH and IMU branch (:mod:`synthcap.predict.vision_process`):
-        the same numbers, a frame yielded one frame later."""
+        computes frame t's IMU branch and frame t + 1's PVH (:mod:`synthcap.predict.vision_process`):
+        the same numbers, each frame yielded once the next frame's PVH is done. Do not mix
+        :meth:`step` calls into a stream left suspended (the vision LSTM's state is the worker's)."""
         self.start(take)
         if self.vision_process is None or not self.needs_volume:
             for t in range(take.num_frames):

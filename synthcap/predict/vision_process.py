@@ -1,9 +1,9 @@
 """The vision networks (PVH convnet + vision LSTM) in a second process: two-process streaming.
 
 :meth:`~synthcap.predict.pipeline.PosePipeline.stream` with a :class:`VisionProcess` splits
-each frame's work in two halves that overlap across frames: this process computes frame t's
-PVH and its IMU branch (solve + IMU LSTM) while the worker runs the convnet and the vision LSTM
-of frame t - 1; the fusion of a frame runs here once both halves are in. A frame then costs
+each frame's work in two halves that overlap across frames: the worker runs the convnet and
+the vision LSTM of frame t while this process computes frame t's IMU branch (solve + IMU LSTM)
+and frame t + 1's PVH; the fusion of a frame runs here once both halves are in. A frame then costs
 the slower half instead of the sum (measured by ``scripts/bench_infer.py``: on a 2-core CPU
 the two halves of the ``paper`` config are about 37-40 ms each and do not slow each other
 down), at the price of one frame of latency. The worker runs the same modules on the same
@@ -15,7 +15,8 @@ The worker is a spawned process (not forked: OpenMP thread pools do not survive 
 rebuilds the two networks from their configs and weights, applies the speed options itself
 (traced or quantised modules cannot be pickled) and answers one message per frame through a
 pipe. Volumes travel as float32 arrays (C x 30^3: 0.6 MB per frame). A worker that fails
-sends its traceback and the next :meth:`receive` raises it; one that dies is detected.
+sends its traceback and exits; the next :meth:`receive` or :meth:`send` raises it. One that
+dies otherwise is detected (its exit code in the error).
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ POLL_S = 1.0
 
 def _rebuild(net: torch.nn.Module | None):
     """What rebuilds ``net`` in another process: its class, config and weights (not the
-    checkpoint dict a loaded net carries, optimiser state included)."""
+    checkpoint dict a loaded net carries)."""
     if net is None:
         return None
     if type(net) not in (PVHNet, JointLSTM):
@@ -121,9 +122,7 @@ class VisionProcess:
         try:
             self._conn.send(("frame", np.ascontiguousarray(volume.detach().cpu().numpy(), np.float32)))
         except (BrokenPipeError, ConnectionResetError):
-            self._process.join(1)
-            raise RuntimeError(f"the vision worker process died (exit code {self._process.exitcode}): cannot send "
-                               "it a frame") from None
+            raise self._gone("sending it a frame") from None
         self.pending += 1
 
     def receive(self) -> tuple[torch.Tensor, torch.Tensor | None]:
@@ -136,16 +135,30 @@ class VisionProcess:
     def _expect(self, kind: str) -> tuple:
         while not self._conn.poll(POLL_S):
             if not self._process.is_alive():
-                raise RuntimeError(f"the vision worker process died (exit code {self._process.exitcode}) while this "
-                                   f"process waited for {kind!r}")
+                raise self._gone(f"waiting for {kind!r}")
         try:
             message = self._conn.recv()
         except EOFError:
-            raise RuntimeError(f"the vision worker process closed its pipe while this process waited for {kind!r}") from None
+            raise self._gone(f"waiting for {kind!r}") from None
         if message[0] == "error":
             self.close()
             raise RuntimeError(f"the vision worker process failed:\n{message[1]}")
         return message
+
+    def _gone(self, doing: str) -> RuntimeError:
+        """The error for a worker found gone while ``doing``: its own traceback when it sent
+        one before exiting (a failure on a frame still in flight), else how it ended."""
+        try:
+            message = self._conn.recv() if self._conn.poll() else None
+        except (EOFError, OSError):
+            message = None
+        if message is not None and message[0] == "error":
+            self.close()
+            return RuntimeError(f"the vision worker process failed:\n{message[1]}")
+        self._process.join(1)
+        code = self._process.exitcode
+        how = "was killed" if code is not None and code < 0 else f"exited (code {code})"
+        return RuntimeError(f"the vision worker process {how} while this process was {doing}")
 
     def close(self) -> None:
         """Stop the worker (idempotent)."""

@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 
 
@@ -39,25 +40,36 @@ def run_train(args: argparse.Namespace) -> int:
     # Sparse PVH products give subnormal activations, which slow CPU kernels (~15 % here).
     torch.set_flush_denormal(True)
     config = load_stage_config(args.config, args.root)
-    if args.skip_done and not args.fresh and stage_done(config, args.steps):
+    if args.steps:  # the schedule (optim.decay_from) and the recorded config follow the override
+        config = dataclasses.replace(config, optim=dataclasses.replace(config.optim, steps=args.steps))
+    if args.skip_done and not args.fresh and stage_done(config):
         print(f"{config.stage}: {config.out_dir} is already trained to its final step (--skip-done)")
         return 0
-    metrics = run_stage(config, resume=not args.fresh, steps=args.steps, device=args.device)
+    metrics = run_stage(config, resume=not args.fresh, device=args.device)
     print(" ".join(f"{k}={v:.4g}" for k, v in sorted(metrics.items())))
     return 0
 
 
-def stage_done(config, steps: int | None = None) -> bool:
-    """True when the stage's ``last.pt`` holds the same config at its final step (``steps`` or ``optim.steps``)."""
+def stage_done(config) -> bool:
+    """True when the stage's ``last.pt`` holds the same config at its final step (``optim.steps``).
+    The stored config is read back through the current config classes, so fields added since
+    (whose defaults keep the old behaviour) do not make a finished stage look changed."""
     import torch
 
+    from synthcap.errors import ConfigError
+    from synthcap.models.config import stage_config_from_dict
+    from synthcap.training.finetune import stored_table
     from synthcap.training.trainer import checkpoint_path
 
     path = checkpoint_path(config.out_dir)
     if not path.is_file():
         return False
     state = torch.load(path, map_location="cpu", weights_only=False)
-    return state.get("config") == config.to_dict() and state.get("step", 0) >= (steps or config.optim.steps)
+    try:
+        stored = stage_config_from_dict(stored_table(state.get("config", {}))).to_dict()
+    except (ConfigError, KeyError, TypeError):
+        return False
+    return stored == config.to_dict() and state.get("step", 0) >= config.optim.steps
 
 
 def main(argv: list[str] | None = None) -> int:

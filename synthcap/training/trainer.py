@@ -96,11 +96,14 @@ def fit_and_finish(trainer: "Trainer", steps: int | None = None) -> dict[str, fl
             dist.destroy_process_group()
 
 
-def lr_factor(step: int, optim: OptimConfig) -> float:
-    """The learning-rate multiplier of optimiser step ``step`` (0-based): 1 until
-    ``decay_from * steps``, then falling linearly, ``1 / n`` at the last of the ``n`` decay steps."""
-    start = optim.decay_from * optim.steps
-    return 1.0 if step < start else max(0.0, (optim.steps - step) / (optim.steps - start))
+def lr_factor(step: int, decay_from: float, total: int) -> float:
+    """The learning-rate multiplier of optimiser step ``step`` (0-based) of a run of ``total``
+    steps: 1 before ``decay_from * total``, then falling linearly towards 0 at ``total``
+    (the last step's is ``1 / (total - decay_from * total)``); always 1 for ``decay_from >= 1``."""
+    start = decay_from * total
+    if decay_from >= 1.0 or step < start:
+        return 1.0
+    return max(0.0, (total - step) / (total - start))
 
 
 def make_optimizer(params: list[nn.Parameter], o: OptimConfig) -> torch.optim.Optimizer:
@@ -240,7 +243,7 @@ class Trainer:
         loss.backward()
         if self.config.optim.grad_clip > 0:
             nn.utils.clip_grad_norm_(self.module.parameters(), self.config.optim.grad_clip)
-        factor = lr_factor(self.step, self.config.optim)
+        factor = lr_factor(self.step, self.config.optim.decay_from, self.config.optim.steps)
         for group in self.optimizer.param_groups:
             group["lr"] = group.setdefault("initial_lr", group["lr"]) * factor
         self.optimizer.step()
