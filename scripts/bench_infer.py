@@ -188,12 +188,14 @@ def main() -> None:
 
     print("\nend to end, streaming step() (PVH from mattes + semantic, full IMU solve, networks):")
     fastest = (best,) if best else ()
+    # convnet_bf16 brings its own convnet layout: with it, only the trace options combine
+    lossy = tuple(o for o in fastest if o in ("jit_freeze", "optimize_for_inference")) + LOSSY_OPTIONS
     reference = None
     for label, threads, options, parallel in (("plain", default_threads, (), False), ("1 thread", 1, (), False),
                                               ("fastest", best_threads, fastest, False),
                                               ("+parallel", best_threads, fastest, True),
                                               ("+parallel", 1, fastest, True),
-                                              ("+lossy", best_threads, fastest + LOSSY_OPTIONS, True)):
+                                              ("+lossy", best_threads, lossy, True)):
         _threads(threads)
         fast = PosePipeline(PipelineCheckpoints(), speed_up(nets, options) if options else nets)
         fast.parallel = parallel
@@ -205,7 +207,7 @@ def main() -> None:
         print("      per part: " + ", ".join(f"{k} {1000 * v:.1f} ms" for k, v in per.items()))
     print("\nend to end, stream() with the convnet and the vision LSTM in a second process (1 thread in each; a "
           "warm-up pass, then the take timed whole):")
-    for label, options in (("2 processes", fastest), ("+lossy", fastest + LOSSY_OPTIONS)):
+    for label, options in (("2 processes", fastest), ("+lossy", lossy)):
         total, outputs = two_processes(nets, options, take)
         print(f"  {label:11s} ({', '.join(options) or 'eager nets'}) {_fps(total)}  max |diff| "
               f"{_max_diff(outputs, reference):.1e} m")
