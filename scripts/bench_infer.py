@@ -22,7 +22,7 @@ count and at 1 intra-op thread per branch), and that plus the opt-in (output-cha
 :data:`~synthcap.predict.speed.LOSSY_OPTIONS` (int8 LSTM cells, bf16 convnet); then
 :meth:`~synthcap.predict.pipeline.PosePipeline.stream` with the convnet and the vision LSTM in a
 second process (:class:`~synthcap.predict.vision_process.VisionProcess`), with the fastest
-same-outputs option and with the lossy ones; frames/s against the paper's 25 fps, and the
+same-outputs option and with the lossy ones, with the IMU branch in this process or in the worker; frames/s against the paper's 25 fps, and the
 largest output difference of each variant from the plain nets.
 """
 
@@ -207,19 +207,21 @@ def main() -> None:
         print("      per part: " + ", ".join(f"{k} {1000 * v:.1f} ms" for k, v in per.items()))
     print("\nend to end, stream() with the convnet and the vision LSTM in a second process (1 thread in each; a "
           "warm-up pass, then the take timed whole):")
-    for label, options in (("2 processes", fastest), ("+lossy", lossy)):
-        total, outputs = two_processes(nets, options, take)
-        print(f"  {label:11s} ({', '.join(options) or 'eager nets'}) {_fps(total)}  max |diff| "
+    for label, options, imu in (("2 processes", fastest, False), ("+lossy", lossy, False),
+                                ("+IMU there", fastest, True), ("+lossy", lossy, True)):
+        total, outputs = two_processes(nets, options, take, imu)
+        where = "IMU branch in the worker" if imu else "IMU branch here"
+        print(f"  {label:11s} ({', '.join(options) or 'eager nets'}; {where}) {_fps(total)}  max |diff| "
               f"{_max_diff(outputs, reference):.1e} m")
     _threads(default_threads)
 
 
-def two_processes(nets: PipelineNets, options: tuple[str, ...], take) -> tuple[float, list[dict]]:
+def two_processes(nets: PipelineNets, options: tuple[str, ...], take, imu: bool) -> tuple[float, list[dict]]:
     """Seconds per frame of :meth:`PosePipeline.stream` with a :class:`VisionProcess`
-    (1 torch thread per process), and the outputs."""
+    (1 torch thread per process; ``imu``: the IMU branch runs in it too), and the outputs."""
     _threads(1)
     pipeline = PosePipeline(PipelineCheckpoints(), speed_up(nets, options) if options else nets)
-    with VisionProcess(nets.pvh_net, nets.lstm_vision, nets.lookback, options, threads=1) as worker:
+    with VisionProcess(nets, options, threads=1, imu=imu) as worker:
         pipeline.vision_process = worker
         list(pipeline.stream(take))
         start = time.perf_counter()

@@ -184,7 +184,8 @@ def test_infer_command_streams_takes_into_predictions(trained, tmp_path):
     with open_take(trained / "tiny.h5") as take:
         batch = PosePipeline.load(checkpoint_path(trained / "fusion")).predict_take(take)
     for speed in (["--threads", "1", "--speed", "mkldnn", "--parallel"],
-                  ["--speed", "optimize_for_inference", "--vision-process"]):
+                  ["--speed", "optimize_for_inference", "--vision-process"],
+                  ["--vision-process", "--imu-in-worker"]):
         args = parser.parse_args(["infer", str(trained / "tiny.h5"), "--checkpoint", str(checkpoint_path(trained / "fusion")),
                                   "--out", str(tmp_path / "pred.npz"), "--rows", "dense_fusion", "Solved IMU",
                                   "--no-progress", *speed])
@@ -330,7 +331,12 @@ def test_vision_process_streams_the_numbers_of_step(trained):
     with open_take(trained / "tiny.h5") as take:
         reference = _stream(plain, take)
         pipeline = PosePipeline(plain.checkpoints, plain.nets)
-        with VisionProcess(plain.nets.pvh_net, plain.nets.lstm_vision, plain.nets.lookback, ("mkldnn",)) as worker:
+        with VisionProcess(plain.nets, imu=True) as worker:
+            pipeline.vision_process = worker
+            got = list(pipeline.stream(take))
+            for row in ROWS:
+                np.testing.assert_allclose(np.stack([f[row] for f in got]), reference[row], atol=1e-5, err_msg=f"imu {row}")
+        with VisionProcess(plain.nets, ("mkldnn",)) as worker:
             pipeline.vision_process = worker
             for _ in range(2):
                 got = list(pipeline.stream(take))
@@ -353,11 +359,11 @@ def test_vision_process_streams_the_numbers_of_step(trained):
             worker._process.join(30)  # it failed, sent its traceback and exited
             with pytest.raises(RuntimeError, match="vision worker process failed(.|\n)*Traceback"):
                 worker.send(torch.zeros(worker.volume_shape))  # the next frame, as stream() sends it
-        with VisionProcess(plain.nets.pvh_net, None, plain.nets.lookback) as worker:
+        with VisionProcess(dataclasses.replace(plain.nets, lstm_vision=None)) as worker:
             worker._process.kill()
             worker._process.join()
             with pytest.raises(RuntimeError, match="was killed"):
                 worker.send(torch.zeros(worker.volume_shape))
                 worker.receive()
     with pytest.raises(ConfigError, match="plain synthcap networks"):
-        VisionProcess(speed_up(plain.nets, ("jit_freeze",)).pvh_net, None, 5)
+        VisionProcess(speed_up(plain.nets, ("jit_freeze",)))

@@ -37,13 +37,17 @@ def add_infer_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
                    "loaded CPU 1 is often fastest, see scripts/bench_infer.py)")
     p.add_argument("--speed", nargs="*", default=[], metavar="OPTION",
                    help="CPU speed options for the networks (synthcap.predict.speed): channels_last_3d, mkldnn, "
-                   "jit_freeze, optimize_for_inference keep the outputs; lstm_int8 (int8 LSTM cells) changes them")
+                   "jit_freeze, optimize_for_inference keep the outputs; lstm_int8 (int8 LSTM cells) and "
+                   "convnet_bf16 (bfloat16 convnet) change them slightly")
     branch = p.add_mutually_exclusive_group()
     branch.add_argument("--parallel", action="store_true", help="run the IMU branch (solve + IMU LSTM) and the vision "
                         "LSTM's hidden-state terms in a worker thread beside the PVH and the convnet (same numbers)")
     branch.add_argument("--vision-process", action="store_true", help="run the convnet and the vision LSTM in a second "
-                        "process, a frame behind the PVH and the IMU branch (same numbers; CPU; the fastest on 2+ "
+                        "process, a frame behind the PVH, beside the IMU branch (same numbers; CPU; the fastest on 2+ "
                         "cores, with --threads 1 in each process by default)")
+    p.add_argument("--imu-in-worker", action="store_true", help="with --vision-process: the IMU solve and the IMU "
+                   "LSTM run in the second process too (the faster split with the lossy --speed options, which make "
+                   "the networks cheap)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run_infer)
     return p
@@ -57,6 +61,7 @@ def run_infer(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from synthcap.data.hdf5_take import open_take, take_paths
+    from synthcap.errors import ConfigError
     from synthcap.predict.pipeline import PipelineCheckpoints, PosePipeline, write_predictions
     from synthcap.predict.speed import speed_up
     from synthcap.predict.vision_process import VisionProcess
@@ -73,6 +78,8 @@ def run_infer(args: argparse.Namespace) -> int:
     if rows != pipeline.rows:  # run only the parts the rows need
         pipeline = PosePipeline(pipeline.checkpoints, pipeline.nets, pipeline.device, rows)
     plain = pipeline.nets
+    if args.imu_in_worker and not args.vision_process:
+        raise ConfigError("--imu-in-worker goes with --vision-process")
     worker = args.vision_process and plain.pvh_net is not None
     threads = args.threads or (1 if worker else 0)
     if threads:
@@ -83,7 +90,7 @@ def run_infer(args: argparse.Namespace) -> int:
     with contextlib.ExitStack() as stack:
         if worker:
             pipeline.vision_process = stack.enter_context(
-                VisionProcess(plain.pvh_net, plain.lstm_vision, plain.lookback, args.speed, threads or 1))
+                VisionProcess(plain, args.speed, threads or 1, imu=args.imu_in_worker))
         per_row: dict[str, dict] = {row: {} for row in rows}
         for path in paths:
             with open_take(path) as take:

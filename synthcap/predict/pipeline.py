@@ -307,6 +307,43 @@ class _Clock:
 
 
 # ---------------------------------------------------------------------------- per-take state
+def imu_feature(orientation: np.ndarray, solved: np.ndarray | None, imu_input: str,
+                device: torch.device | str = "cpu") -> torch.Tensor:
+    """The IMU LSTM's per-frame input ``(K, D)`` float32 as the trainer built it: the raw
+    orientations ``(K, 13, 4)`` (``imu_input = "raw"``) or the solved TC21 joints ``(K, 21, 3)``, NaN -> 0."""
+    x = orientation if imu_input == "raw" else solved
+    x = np.asarray(x, np.float32).reshape(len(x), -1)
+    return torch.from_numpy(np.where(np.isfinite(x), x, np.float32(0.0))).to(device)
+
+
+class ImuBranch:
+    """The IMU half of each frame of one take: the causal solve (``solve``: None when no row
+    needs it) and the IMU LSTM over its look-back (``lstm``: None when not used)."""
+
+    def __init__(self, solve: TakeSolveStream | None, lstm: torch.nn.Module | None, imu_input: str,
+                 joint_set: str, lookback: int, device: torch.device | str = "cpu"):
+        self.solve, self.imu_input, self.joint_set, self.device = solve, imu_input, joint_set, device
+        self.stream = None if lstm is None else LookbackStream(lstm, lookback)
+
+    def push(self, orientation: np.ndarray, acceleration: np.ndarray, valid: np.ndarray,
+             clock: "_Clock | None" = None) -> dict[str, torch.Tensor]:
+        """One frame's ``(13, 4)`` wxyz, ``(13, 3)`` m/s^2, ``(13,)`` readings -> the
+        ``Solved IMU`` and ``IMU-LSTM`` joints ``(J, 3)`` it computes (``clock``: times them)."""
+        out: dict[str, torch.Tensor] = {}
+        solved = None
+        if self.solve is not None:
+            solved = self.solve.push(orientation[None], acceleration[None], valid[None])[0]
+            out[SOLVED_IMU] = torch.from_numpy(select_joints(solved, self.joint_set))
+            if clock is not None:
+                clock("imu_solve")
+        if self.stream is not None:
+            x = imu_feature(orientation[None], None if solved is None else solved[None], self.imu_input, self.device)
+            out[IMU_LSTM] = self.stream.push(x[0])
+            if clock is not None:
+                clock("lstm_imu")
+        return out
+
+
 class _TakeState:
     """What streaming carries within one take."""
 
@@ -317,13 +354,15 @@ class _TakeState:
         self.hull: FrameHull | None = None
         if pipeline.needs_volume and self.stored is None:
             self.hull = pipeline.hull_for(info)
-        self.solve = None
+        # What builds the take's IMU solve (also in a vision process that runs the IMU branch).
+        self.solve_args = None
         if pipeline.solves:
-            self.solve = TakeSolveStream(info, performer_skeleton(take if take is not None else info),
-                                         pipeline.checkpoints.solve, pipeline.prior)
+            self.solve_args = (info, performer_skeleton(take if take is not None else info), pipeline.checkpoints.solve,
+                               pipeline.prior)
         n = pipeline.nets
         self.vision = None if n.lstm_vision is None else LookbackStream(n.lstm_vision, n.lookback)
-        self.imu = None if n.lstm_imu is None else LookbackStream(n.lstm_imu, n.lookback)
+        self.imu = ImuBranch(None if self.solve_args is None else TakeSolveStream(*self.solve_args), n.lstm_imu,
+                             n.imu_input, n.joint_set, n.lookback, pipeline.device)
 
 
 # ---------------------------------------------------------------------------- the pipeline
@@ -424,7 +463,7 @@ class PosePipeline:
 
     def _step(self, st: _TakeState, sample: Sample) -> dict[str, np.ndarray]:
         clock = _Clock(self.timings)
-        if self.parallel and st.solve is not None and self.needs_volume:
+        if self.parallel and st.imu.solve is not None and self.needs_volume:
             imu = self._executor().submit(self._imu_branch, st, sample, {} if self.timings is not None else None)
             out, root = self._vision_branch(st, sample, clock, imu)
             imu_out, imu_times = imu.result()
@@ -444,9 +483,10 @@ class PosePipeline:
 
     def stream(self, take: Take) -> Iterator[dict[str, np.ndarray]]:
         """Every frame of ``take`` in order, as :meth:`step` gives them. With a
-        :attr:`vision_process`, frame t's convnet and vision LSTM run in it while this process
-        computes frame t's IMU branch and frame t + 1's PVH (:mod:`synthcap.predict.vision_process`):
-        the same numbers, each frame yielded once the next frame's PVH is done. Do not mix
+        :attr:`vision_process`, frame t's convnet and vision LSTM (and, if it runs them, its IMU
+        solve and IMU LSTM) run in it while this process computes frame t's IMU branch (if not)
+        and frame t + 1's PVH (:mod:`synthcap.predict.vision_process`): the same numbers, each
+        frame yielded once the next frame's PVH is done. Do not mix
         :meth:`step` calls into a stream left suspended (the vision LSTM's state is the worker's)."""
         self.start(take)
         if self.vision_process is None or not self.needs_volume:
@@ -456,7 +496,7 @@ class PosePipeline:
         if self.parallel:
             raise ConfigError("stream(): a vision process and the parallel IMU thread are alternatives; choose one")
         st, worker, in_flight = self._take, self.vision_process, []
-        worker.reset()
+        worker.reset(st.solve_args)
         try:
             for t in range(take.num_frames + 1):
                 with torch.inference_mode():  # not around the yield: the caller's code is not ours
@@ -464,14 +504,17 @@ class PosePipeline:
                         sample = take.sample(t)
                         st.next += 1
                         volume, root = self._volume(st, sample)
-                        worker.send(self._channels(volume))
-                        in_flight.append((self._imu_branch(st, sample, None)[0], root))
+                        if worker.runs_imu:
+                            worker.send(self._channels(volume), (sample.imu_orientation, sample.imu_acceleration,
+                                                                 sample.imu_valid))
+                            in_flight.append(({}, root))
+                        else:
+                            worker.send(self._channels(volume))
+                            in_flight.append((self._imu_branch(st, sample, None)[0], root))
                     if t == 0:
                         continue
                     out, root = in_flight.pop(0)
-                    out[PVH], pvh_lstm = worker.receive()
-                    if pvh_lstm is not None:
-                        out[PVH_LSTM] = pvh_lstm
+                    out.update(worker.receive())
                     result = self._result(out, root)
                 yield result
         finally:
@@ -500,16 +543,8 @@ class PosePipeline:
                     clock: "_Clock | None" = None) -> tuple[dict[str, torch.Tensor], dict | None]:
         """IMU solve and IMU LSTM of one frame (in a worker thread when ``parallel``)."""
         clock = clock or _Clock(timings)
-        out: dict[str, torch.Tensor] = {}
         with torch.inference_mode():  # thread-local: also in the worker
-            solved = None
-            if st.solve is not None:
-                solved = st.solve.push_sample(sample)
-                out[SOLVED_IMU] = torch.from_numpy(select_joints(solved, self.nets.joint_set))
-                clock("imu_solve")
-            if st.imu is not None:
-                out[IMU_LSTM] = st.imu.push(self._imu_feature(sample.imu_orientation[None], None if solved is None else solved[None])[0])
-                clock("lstm_imu")
+            out = st.imu.push(sample.imu_orientation, sample.imu_acceleration, sample.imu_valid, clock)
             if self.parallel and st.vision is not None:
                 st.vision.prepare()  # while the main thread runs the PVH and the convnet
                 clock("lstm_vision")
@@ -524,12 +559,6 @@ class PosePipeline:
 
     def _channels(self, volume: torch.Tensor) -> torch.Tensor:
         return volume[..., CHANNELS[self.nets.channels], :, :, :]
-
-    def _imu_feature(self, orientation: np.ndarray, solved: np.ndarray) -> torch.Tensor:
-        """The IMU LSTM's per-frame input ``(K, D)`` float32 as the trainer built it."""
-        x = orientation if self.nets.imu_input == "raw" else solved
-        x = np.asarray(x, np.float32).reshape(len(x), -1)
-        return torch.from_numpy(np.where(np.isfinite(x), x, np.float32(0.0))).to(self.device)
 
     def _fused(self, streams: dict[str, torch.Tensor], single: bool = False) -> dict[str, torch.Tensor]:
         if PVH_LSTM not in streams or IMU_LSTM not in streams:
@@ -552,8 +581,8 @@ class PosePipeline:
             volumes_j, roots = self._take_vision(st, take, progress)
             out: dict[str, torch.Tensor] = {}
             solved = None
-            if st.solve is not None:
-                solved = st.solve.push(take.imu_orientation, take.imu_acceleration, take.imu_valid)
+            if st.imu.solve is not None:
+                solved = st.imu.solve.push(take.imu_orientation, take.imu_acceleration, take.imu_valid)
                 out[SOLVED_IMU] = torch.from_numpy(select_joints(solved, self.nets.joint_set))
             if volumes_j is not None:
                 out[PVH] = volumes_j
@@ -561,7 +590,8 @@ class PosePipeline:
             if self.nets.lstm_vision is not None:
                 streams[PVH_LSTM] = self._windows(self.nets.lstm_vision, volumes_j.flatten(1))
             if self.nets.lstm_imu is not None:
-                streams[IMU_LSTM] = self._windows(self.nets.lstm_imu, self._imu_feature(np.asarray(take.imu_orientation), solved))
+                streams[IMU_LSTM] = self._windows(self.nets.lstm_imu, imu_feature(np.asarray(take.imu_orientation), solved,
+                                                                                self.nets.imu_input, self.device))
             out.update(streams)
             out.update(self._fused(streams))
         return {r: out[r].detach().cpu().numpy().astype(np.float64).reshape(t_all, -1, 3) + roots[:, None] for r in self.rows}

@@ -55,18 +55,26 @@ def _built(recipe):
     return net.eval()
 
 
-def _serve(conn, pvh_net, lstm_vision, lookback: int, speed: tuple[str, ...], threads: int) -> None:
-    """The worker's loop: ``("frame", volume)`` -> ``("joints", pvh, pvh_lstm)``;
-    ``("reset",)`` starts a new take; ``("stop",)`` ends."""
+def _serve(conn, recipes: dict, meta: dict, speed: tuple[str, ...], threads: int) -> None:
+    """The worker's loop: ``("frame", volume, imu)`` -> ``("rows", {row: joints})``;
+    ``("reset", solve_args)`` starts a new take; ``("stop",)`` ends."""
     try:
         torch.set_num_threads(threads)
-        from synthcap.predict.pipeline import LookbackStream, PipelineNets
+        from synthcap.predict.pipeline import PVH, PVH_LSTM, ImuBranch, LookbackStream, PipelineNets
         from synthcap.predict.speed import speed_up
+        from synthcap.solve.take_solve import TakeSolveStream
 
-        nets = PipelineNets(pvh_net=_built(pvh_net), lstm_vision=_built(lstm_vision), lookback=lookback)
+        nets = PipelineNets(**{k: _built(r) for k, r in recipes.items()}, **meta)
         nets = speed_up(nets, speed) if speed else nets
-        new_stream = (lambda: LookbackStream(nets.lstm_vision, lookback)) if nets.lstm_vision is not None else (lambda: None)
-        stream = new_stream()
+
+        def new_take(solve_args):
+            vision = None if nets.lstm_vision is None else LookbackStream(nets.lstm_vision, nets.lookback)
+            if nets.lstm_imu is None and solve_args is None:
+                return vision, None
+            solve = None if solve_args is None else TakeSolveStream(*solve_args)
+            return vision, ImuBranch(solve, nets.lstm_imu, nets.imu_input, nets.joint_set, nets.lookback)
+
+        vision, imu = new_take(None)
         conn.send(("ready",))
         with torch.inference_mode():
             while True:
@@ -74,11 +82,16 @@ def _serve(conn, pvh_net, lstm_vision, lookback: int, speed: tuple[str, ...], th
                 if message[0] == "stop":
                     return
                 if message[0] == "reset":
-                    stream = new_stream()
+                    vision, imu = new_take(message[1])
                     continue
-                joints = nets.pvh_net(torch.from_numpy(message[1])[None])
-                lstm = None if stream is None else stream.push(joints.flatten()).numpy()
-                conn.send(("joints", joints[0].numpy(), lstm))
+                _, volume, readings = message
+                joints = nets.pvh_net(torch.from_numpy(volume)[None])
+                rows = {PVH: joints[0]}
+                if vision is not None:
+                    rows[PVH_LSTM] = vision.push(joints.flatten())
+                if imu is not None and readings is not None:
+                    rows.update(imu.push(*readings))
+                conn.send(("rows", {k: v.numpy() for k, v in rows.items()}))
     except Exception:  # everything goes back to the main process, which raises it
         conn.send(("error", traceback.format_exc()))
     finally:
@@ -86,51 +99,65 @@ def _serve(conn, pvh_net, lstm_vision, lookback: int, speed: tuple[str, ...], th
 
 
 class VisionProcess:
-    """A worker process running a pipeline's convnet and vision LSTM (plain nets, as loaded;
-    ``speed``: :mod:`synthcap.predict.speed` options the worker applies; ``threads``: its torch
-    intra-op threads). Use as a context manager, or :meth:`close` it."""
+    """A worker process running a pipeline's convnet and vision LSTM and, with ``imu``, its
+    IMU branch too (the solve and the IMU LSTM: the faster split when the networks are made
+    cheap by the lossy speed options, so that the PVH is most of this process's half).
 
-    def __init__(self, pvh_net: torch.nn.Module, lstm_vision: torch.nn.Module | None, lookback: int,
-                 speed: Sequence[str] = (), threads: int = 1):
-        recipes = (_rebuild(pvh_net), _rebuild(lstm_vision))
-        device = next(pvh_net.parameters()).device
+    ``nets``: the pipeline's plain nets, as loaded; ``speed``: :mod:`synthcap.predict.speed`
+    options the worker applies; ``threads``: its torch intra-op threads. Use as a context
+    manager, or :meth:`close` it."""
+
+    def __init__(self, nets, speed: Sequence[str] = (), threads: int = 1, imu: bool = False):
+        if nets.pvh_net is None:
+            raise ConfigError("the vision process runs the PVH convnet: these nets have none")
+        parts = ("pvh_net", "lstm_vision") + (("lstm_imu",) if imu else ())
+        recipes = {k: _rebuild(getattr(nets, k)) for k in parts}
+        device = next(nets.pvh_net.parameters()).device
         if device.type != "cpu":
             raise ConfigError(f"the vision process is for CPU inference (the networks are on {device})")
+        meta = {k: getattr(nets, k) for k in ("joint_set", "channels", "imu_input", "lookback")}
+        self.runs_imu = imu
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe()
         self._process = ctx.Process(target=_serve, name="synthcap-vision", daemon=True,
-                                    args=(child, *recipes, lookback, tuple(speed), threads))
+                                    args=(child, recipes, meta, tuple(speed), threads))
         self._process.start()
         child.close()
         self.pending = 0  # frames sent and not yet received
-        cfg = pvh_net.config
+        cfg = nets.pvh_net.config
         self.volume_shape = (cfg.in_channels,) + (cfg.grid,) * 3
         self._expect("ready")
 
-    def reset(self) -> None:
-        """Start a new take (the vision LSTM's windows restart; the answers to frames still in
-        flight, from a stream left unfinished, are dropped)."""
+    def reset(self, solve_args: tuple | None = None) -> None:
+        """Start a new take: the LSTMs' windows restart and, with ``imu``, the take's solve is
+        built from ``solve_args`` (:class:`~synthcap.solve.take_solve.TakeSolveStream`'s
+        arguments; None: no solve). Answers to frames still in flight, from a stream left
+        unfinished, are dropped."""
         while self.pending:
             self.receive()
-        self._conn.send(("reset",))
+        self._conn.send(("reset", solve_args if self.runs_imu else None))
 
-    def send(self, volume: torch.Tensor) -> None:
-        """Queue one frame's volume ``(C, G, G, G)`` (the convnet's channels)."""
+    def send(self, volume: torch.Tensor, readings: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> None:
+        """Queue one frame: its volume ``(C, G, G, G)`` (the convnet's channels) and, with
+        ``imu``, its IMU readings (orientation ``(13, 4)``, acceleration ``(13, 3)``, valid ``(13,)``)."""
         if tuple(volume.shape) != self.volume_shape:
             raise InputFormatError(f"vision process: expected a {self.volume_shape} volume (the convnet's channels and "
                                    f"grid), got {tuple(volume.shape)}")
+        if self.runs_imu and readings is None:
+            raise ConfigError("vision process: it runs the IMU branch, send() needs the frame's IMU readings")
         try:
-            self._conn.send(("frame", np.ascontiguousarray(volume.detach().cpu().numpy(), np.float32)))
+            self._conn.send(("frame", np.ascontiguousarray(volume.detach().cpu().numpy(), np.float32),
+                             readings if self.runs_imu else None))
         except (BrokenPipeError, ConnectionResetError):
             raise self._gone("sending it a frame") from None
         self.pending += 1
 
-    def receive(self) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """The oldest frame in flight's ``PVH`` and ``PVH-LSTM`` joints ``(J, 3)`` (None
-        without a vision LSTM)."""
-        _, pvh, lstm = self._expect("joints")
+    def receive(self) -> dict[str, torch.Tensor]:
+        """The oldest frame in flight's rows -> joints ``(J, 3)``: ``PVH``, ``PVH-LSTM`` (with a
+        vision LSTM) and, with ``imu``, ``Solved IMU`` / ``IMU-LSTM`` as far as the take has them."""
+        _, rows = self._expect("rows")
         self.pending -= 1
-        return torch.from_numpy(pvh), None if lstm is None else torch.from_numpy(lstm)
+        return {k: torch.from_numpy(v) for k, v in rows.items()}
 
     def _expect(self, kind: str) -> tuple:
         while not self._conn.poll(POLL_S):
@@ -157,7 +184,7 @@ class VisionProcess:
             return RuntimeError(f"the vision worker process failed:\n{message[1]}")
         self._process.join(1)
         code = self._process.exitcode
-        how = "was killed" if code is not None and code < 0 else f"exited (code {code})"
+        how = ("closed its pipe" if code is None else "was killed" if code < 0 else f"exited (code {code})")
         return RuntimeError(f"the vision worker process {how} while this process was {doing}")
 
     def close(self) -> None:
