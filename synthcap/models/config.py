@@ -171,7 +171,8 @@ class OptimConfig:
 
     decay_from: the fraction of ``steps`` after which the learning rate falls linearly to
     zero at the last step (1.0, the default: constant, as in the paper). A function of the
-    step only, so a resumed run follows the same schedule.
+    step and ``steps`` only, so a resumed run with the same ``steps`` follows the same schedule
+    (``synthcap train --steps N`` sets ``steps``).
     """
 
     optimizer: str = "rmsprop"

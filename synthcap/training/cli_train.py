@@ -40,7 +40,7 @@ def run_train(args: argparse.Namespace) -> int:
     # Sparse PVH products give subnormal activations, which slow CPU kernels (~15 % here).
     torch.set_flush_denormal(True)
     config = load_stage_config(args.config, args.root)
-    if args.steps:  # the schedule (optim.decay_from) and the recorded config follow the override
+    if args.steps is not None:  # the schedule (optim.decay_from) and the recorded config follow the override
         config = dataclasses.replace(config, optim=dataclasses.replace(config.optim, steps=args.steps))
     if args.skip_done and not args.fresh and stage_done(config):
         print(f"{config.stage}: {config.out_dir} is already trained to its final step (--skip-done)")

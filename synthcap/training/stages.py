@@ -294,7 +294,9 @@ def build_task(config: StageConfig, where: Placement | None = None) -> Task:
 
 
 def run_stage(config: StageConfig, resume: bool = True, steps: int | None = None, device: str = "auto") -> dict[str, float]:
-    """Build, (resume,) train and checkpoint one stage; returns its metrics. Under torchrun, DDP."""
+    """Build, (resume,) train and checkpoint one stage; returns its metrics. Under torchrun, DDP.
+    ``steps``: stop after that many steps in total (the learning-rate schedule still spans
+    ``config.optim.steps``; ``synthcap train --steps`` changes the config instead)."""
     where = placement(device)
     trainer = Trainer(config, build_task(config, where), where)
     if resume:

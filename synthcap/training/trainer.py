@@ -98,8 +98,8 @@ def fit_and_finish(trainer: "Trainer", steps: int | None = None) -> dict[str, fl
 
 def lr_factor(step: int, decay_from: float, total: int) -> float:
     """The learning-rate multiplier of optimiser step ``step`` (0-based) of a run of ``total``
-    steps: 1 before ``decay_from * total``, then falling linearly towards 0 at ``total``
-    (the last step's is ``1 / (total - decay_from * total)``); always 1 for ``decay_from >= 1``."""
+    steps: 1 before ``decay_from * total``, then ``(total - step) / (total - decay_from * total)``
+    (falling linearly towards 0 at ``total``; 0 past it); always 1 for ``decay_from >= 1``."""
     start = decay_from * total
     if decay_from >= 1.0 or step < start:
         return 1.0
