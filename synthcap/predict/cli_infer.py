@@ -66,6 +66,8 @@ def run_infer(args: argparse.Namespace) -> int:
     from synthcap.predict.speed import speed_up
     from synthcap.predict.vision_process import VisionProcess
 
+    if args.imu_in_worker and not args.vision_process:
+        raise ConfigError("--imu-in-worker goes with --vision-process")
     paths = take_paths(args.takes)
     checkpoints = PipelineCheckpoints.from_checkpoint(args.checkpoint)
     solve = checkpoints.solve
@@ -78,8 +80,6 @@ def run_infer(args: argparse.Namespace) -> int:
     if rows != pipeline.rows:  # run only the parts the rows need
         pipeline = PosePipeline(pipeline.checkpoints, pipeline.nets, pipeline.device, rows)
     plain = pipeline.nets
-    if args.imu_in_worker and not args.vision_process:
-        raise ConfigError("--imu-in-worker goes with --vision-process")
     worker = args.vision_process and plain.pvh_net is not None
     threads = args.threads or (1 if worker else 0)
     if threads:

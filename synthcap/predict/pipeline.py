@@ -325,6 +325,13 @@ class ImuBranch:
         self.solve, self.imu_input, self.joint_set, self.device = solve, imu_input, joint_set, device
         self.stream = None if lstm is None else LookbackStream(lstm, lookback)
 
+    @classmethod
+    def for_take(cls, solve_args: tuple | None, nets: PipelineNets, device: torch.device | str = "cpu") -> "ImuBranch":
+        """The branch of one take: its solve built from ``solve_args`` (``TakeSolveStream``'s
+        arguments; None: no solve) and ``nets``' IMU LSTM."""
+        solve = None if solve_args is None else TakeSolveStream(*solve_args)
+        return cls(solve, nets.lstm_imu, nets.imu_input, nets.joint_set, nets.lookback, device)
+
     def push(self, orientation: np.ndarray, acceleration: np.ndarray, valid: np.ndarray,
              clock: "_Clock | None" = None) -> dict[str, torch.Tensor]:
         """One frame's ``(13, 4)`` wxyz, ``(13, 3)`` m/s^2, ``(13,)`` readings -> the
@@ -361,8 +368,7 @@ class _TakeState:
                                pipeline.prior)
         n = pipeline.nets
         self.vision = None if n.lstm_vision is None else LookbackStream(n.lstm_vision, n.lookback)
-        self.imu = ImuBranch(None if self.solve_args is None else TakeSolveStream(*self.solve_args), n.lstm_imu,
-                             n.imu_input, n.joint_set, n.lookback, pipeline.device)
+        self.imu = ImuBranch.for_take(self.solve_args, n, pipeline.device)
 
 
 # ---------------------------------------------------------------------------- the pipeline
@@ -389,7 +395,7 @@ class PosePipeline:
         self.parallel = False
         self._pool = None
         # A synthcap.predict.vision_process.VisionProcess running the convnet and the vision
-        # LSTM for stream() (the caller starts and closes it).
+        # LSTM (and maybe the IMU branch) for stream() (the caller starts and closes it).
         self.vision_process = None
 
     @classmethod

@@ -62,17 +62,13 @@ def _serve(conn, recipes: dict, meta: dict, speed: tuple[str, ...], threads: int
         torch.set_num_threads(threads)
         from synthcap.predict.pipeline import PVH, PVH_LSTM, ImuBranch, LookbackStream, PipelineNets
         from synthcap.predict.speed import speed_up
-        from synthcap.solve.take_solve import TakeSolveStream
 
         nets = PipelineNets(**{k: _built(r) for k, r in recipes.items()}, **meta)
         nets = speed_up(nets, speed) if speed else nets
 
         def new_take(solve_args):
             vision = None if nets.lstm_vision is None else LookbackStream(nets.lstm_vision, nets.lookback)
-            if nets.lstm_imu is None and solve_args is None:
-                return vision, None
-            solve = None if solve_args is None else TakeSolveStream(*solve_args)
-            return vision, ImuBranch(solve, nets.lstm_imu, nets.imu_input, nets.joint_set, nets.lookback)
+            return vision, ImuBranch.for_take(solve_args, nets)
 
         vision, imu = new_take(None)
         conn.send(("ready",))
@@ -89,7 +85,7 @@ def _serve(conn, recipes: dict, meta: dict, speed: tuple[str, ...], threads: int
                 rows = {PVH: joints[0]}
                 if vision is not None:
                     rows[PVH_LSTM] = vision.push(joints.flatten())
-                if imu is not None and readings is not None:
+                if readings is not None:
                     rows.update(imu.push(*readings))
                 conn.send(("rows", {k: v.numpy() for k, v in rows.items()}))
     except Exception:  # everything goes back to the main process, which raises it
