@@ -15,8 +15,10 @@
 #   5. evaluate all rows: OUT/eval/table.md (Table 6 layout, per joint, PA-MPJPE), table.csv,
 #      per_take.csv, plots/<take>.png (per-frame error), overlays/
 # Resumable: generate keeps complete takes, solve-imu keeps files with the same settings, train
-# --skip-done skips a stage already at its final step (delete OUT/train/<stage> to retrain it),
-# a row's predictions file is kept once written. OUT/times.tsv logs each step's wall time.
+# --skip-done skips a stage already at its final step with the same config and upstream
+# checkpoints (--fresh-if-changed: one whose config or upstream changed is trained again, so
+# are the stages downstream of it; delete OUT/train/<stage> to retrain one by hand), a row's
+# predictions file is kept while it is newer than its checkpoint. OUT/times.tsv logs each step's wall time.
 # SYNTHCAP overrides the synthcap command (default .venv/bin/synthcap); TRAIN_THREADS the torch
 # threads of the training steps (default 1: on a shared 2-core machine OpenMP spinning costs more
 # than a second thread gains; 2 is faster on an idle one); TRAIN_JOBS the stages trained at once
@@ -41,10 +43,10 @@ step() {  # step NAME COMMAND...: run COMMAND, append "NAME seconds" to OUT/time
     printf '%s\t%s\t%s\n' "$name" "$((SECONDS - start))" "$(date -u +%FT%TZ)" >> "$OUT/times.tsv"
 }
 
-once() {  # once FILE NAME COMMAND...: the step, unless FILE exists already
-    local file=$1
-    shift
-    if [[ -e "$file" ]]; then echo "== $1: kept $file"; else step "$@"; fi
+once() {  # once FILE CKPT NAME COMMAND...: the step, unless FILE exists and is newer than CKPT
+    local file=$1 ckpt=$2
+    shift 2
+    if [[ -e "$file" && "$file" -nt "$ckpt" ]]; then echo "== $1: kept $file"; else step "$@"; fi
 }
 
 started=$SECONDS
@@ -63,7 +65,7 @@ train_stages() {  # train_stages STAGE...: train the stages, TRAIN_JOBS at a tim
     for stage in "$@"; do
         echo "== train_$stage: log $OUT/logs/train_$stage.log"
         step "train_$stage" env OMP_NUM_THREADS="$TRAIN_THREADS" \
-            "$SYNTHCAP" train "$CFG/$stage.toml" --root "$OUT" --skip-done > "$OUT/logs/train_$stage.log" 2>&1 &
+            "$SYNTHCAP" train "$CFG/$stage.toml" --root "$OUT" --skip-done --fresh-if-changed > "$OUT/logs/train_$stage.log" 2>&1 &
         pids+=($!)
         if (( ${#pids[@]} >= TRAIN_JOBS )); then
             wait -n -p finished "${pids[@]}"  # set -e: a failed stage stops the run
@@ -81,18 +83,18 @@ train_stages lstm_vision
 train_stages fusion fusion_plain
 
 ckpt() { echo "$OUT/train/$1/checkpoints/last.pt"; }
-once "$PRED/tri_cpm_lstm.npz" predict_tri_cpm_lstm \
+once "$PRED/tri_cpm_lstm.npz" "$(ckpt lstm_tri_cpm)" predict_tri_cpm_lstm \
     "$SYNTHCAP" predict-rows "$TEST" --checkpoint "$(ckpt lstm_tri_cpm)" --out "$PRED/tri_cpm_lstm.npz"
-once "$PRED/pvh_matte.npz" predict_pvh_matte \
+once "$PRED/pvh_matte.npz" "$(ckpt pvh_net_matte)" predict_pvh_matte \
     "$SYNTHCAP" predict-rows "$TEST" --checkpoint "$(ckpt pvh_net_matte)" --rows PVH --out "$PRED/pvh_matte.npz"
-once "$PRED/pvh_semantic.npz" predict_pvh_semantic \
+once "$PRED/pvh_semantic.npz" "$(ckpt pvh_net_semantic)" predict_pvh_semantic \
     "$SYNTHCAP" predict-rows "$TEST" --checkpoint "$(ckpt pvh_net_semantic)" --rows PVH --out "$PRED/pvh_semantic.npz"
-once "$PRED/imu_lstm_raw.npz" predict_imu_lstm_raw \
+once "$PRED/imu_lstm_raw.npz" "$(ckpt lstm_imu_raw)" predict_imu_lstm_raw \
     "$SYNTHCAP" predict-rows "$TEST" --checkpoint "$(ckpt lstm_imu_raw)" --rows IMU-LSTM --out "$PRED/imu_lstm_raw.npz"
 # the fusion checkpoint gives PVH, PVH-LSTM, Solved IMU, IMU-LSTM, Averaged and Dense fusion: fusion_<row>.npz
-once "$PRED/fusion_dense_fusion.npz" predict_fusion \
+once "$PRED/fusion_dense_fusion.npz" "$(ckpt fusion)" predict_fusion \
     "$SYNTHCAP" predict-rows "$TEST" --checkpoint "$(ckpt fusion)" --out "$PRED/fusion.npz"
-once "$PRED/fusion_plain.npz" predict_fusion_plain \
+once "$PRED/fusion_plain.npz" "$(ckpt fusion_plain)" predict_fusion_plain \
     "$SYNTHCAP" predict-rows "$TEST" --checkpoint "$(ckpt fusion_plain)" --rows "Dense fusion" --out "$PRED/fusion_plain.npz"
 
 step evaluate "$SYNTHCAP" evaluate "$TEST" --out "$OUT/eval" --unseen-subjects child --predictions \

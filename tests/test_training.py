@@ -208,6 +208,47 @@ checkpoint_every = 0
     assert "already trained" in capsys.readouterr().out
 
 
+def test_a_checkpoint_of_another_config_or_upstream_is_not_resumed(take, tmp_path, capsys):
+    from synthcap.cli import main
+    from synthcap.training.cli_train import stage_done
+    from synthcap.training.provenance import StaleCheckpointError, weights_digest
+
+    steps = {"optim": {"batch_size": 4, "steps": 2}}
+    run_stage(_config(take, tmp_path, "pvh_net", **steps), device="cpu")
+    vision = _config(take, tmp_path, "lstm_vision", **steps)
+    run_stage(vision, device="cpu")
+    convnet = torch.load(checkpoint_path(tmp_path / "pvh_net"), weights_only=False)
+    state = torch.load(checkpoint_path(tmp_path / "lstm_vision"), weights_only=False)
+    assert state["weights_digest"] == weights_digest(state["model"])
+    assert state["upstream"] == {"pvh_net": convnet["weights_digest"]} and stage_done(vision)
+    # more steps continue the run; a changed learning rate does not (it would train on with the stored one)
+    longer = _config(take, tmp_path, "lstm_vision", optim={"batch_size": 4, "steps": 3})
+    assert not stage_done(longer) and run_stage(longer, device="cpu") and stage_done(longer)
+    with pytest.raises(StaleCheckpointError, match=r"optim\.lr 0\.001 -> 0\.0005"):
+        run_stage(_config(take, tmp_path, "lstm_vision", optim={"batch_size": 4, "steps": 3, "lr": 5e-4}), device="cpu")
+    with pytest.raises(StaleCheckpointError, match="past optim.steps = 2"):
+        run_stage(vision, device="cpu")
+    # the convnet retrained (another seed) at the same path: the vision LSTM trained on the old one is stale
+    run_stage(_config(take, tmp_path, "pvh_net", seed=4, **steps), resume=False, device="cpu")
+    assert not stage_done(longer)
+    with pytest.raises(StaleCheckpointError, match="upstream inputs.pvh_net is not the checkpoint"):
+        run_stage(longer, device="cpu")
+    toml = tmp_path / "lstm_vision.toml"
+    toml.write_text(f'stage = "lstm_vision"\nsize = "small"\nout_dir = "{tmp_path / "lstm_vision"}"\nseed = 3\n'
+                    f'[model.pvh_net]\nconv = [8, 8, 8, 8]\nfc = [64, 64]\n[model.temporal]\nhidden = 32\n[data]\ntrain = "{take}"\n[inputs]\n'
+                    f'pvh_net = "{checkpoint_path(tmp_path / "pvh_net")}"\n'
+                    '[optim]\nbatch_size = 4\nsteps = 3\n[log]\nprogress = false\ncheckpoint_every = 0\n')
+    assert main(["train", str(toml), "--skip-done", "--device", "cpu"]) == 2  # refused, one line
+    assert "cannot resume this checkpoint: upstream inputs.pvh_net" in capsys.readouterr().err
+    assert main(["train", str(toml), "--skip-done", "--fresh-if-changed", "--device", "cpu"]) == 0
+    assert "lstm_vision: starting over: upstream inputs.pvh_net" in capsys.readouterr().out
+    retrained = torch.load(checkpoint_path(tmp_path / "lstm_vision"), weights_only=False)
+    new_convnet = torch.load(checkpoint_path(tmp_path / "pvh_net"), weights_only=False)["weights_digest"]
+    assert retrained["step"] == 3 and retrained["upstream"] == {"pvh_net": new_convnet} != state["upstream"]
+    assert main(["train", str(toml), "--skip-done", "--device", "cpu"]) == 0
+    assert "already trained" in capsys.readouterr().out
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -7,6 +7,7 @@ train on a 2-core CPU); a TOML ``[model]`` table overrides single fields of a pr
 from __future__ import annotations
 
 import dataclasses
+import json
 from dataclasses import dataclass
 from typing import Any
 
@@ -14,7 +15,7 @@ from synthcap.errors import ConfigError
 from synthcap.typed_config import from_table, to_table
 
 __all__ = ["PVHNetConfig", "TemporalConfig", "FusionConfig", "model_preset", "StageConfig", "DataConfig",
-           "OptimConfig", "LogConfig", "InputsConfig", "stage_config_from_dict", "load_stage_config", "to_table"]
+           "OptimConfig", "LogConfig", "InputsConfig", "stage_config_from_dict", "load_stage_config", "stored_table", "to_table"]
 
 
 def _positive(obj: object, name: str, values: tuple, n: int) -> None:
@@ -274,6 +275,18 @@ def stage_config_from_dict(table: dict[str, Any], where: str = "config", root: s
         optim=from_table(OptimConfig, table.get("optim", {}), f"{where}: [optim]"),
         inputs=inputs, log=from_table(LogConfig, table.get("log", {}), f"{where}: [log]"), **parts, **simple,
     )
+
+
+MODEL_PARTS = ("pvh_net", "temporal", "fusion")
+TOP_KEYS = ("stage", "size", "out_dir", "seed", "augment", "data", "optim", "inputs", "log")
+
+
+def stored_table(config: dict[str, Any]) -> dict[str, Any]:
+    """A checkpoint's stored ``StageConfig.to_dict()`` as the TOML table :func:`stage_config_from_dict`
+    reads (plain JSON values: tuples become lists, as in a TOML file)."""
+    table = {k: config[k] for k in TOP_KEYS if k in config}
+    table["model"] = {k: config[k] for k in MODEL_PARTS if k in config}
+    return json.loads(json.dumps(table))
 
 
 def load_stage_config(path: str, root: str | None = None) -> StageConfig:

@@ -25,7 +25,11 @@ def add_train_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
     p.add_argument("--steps", type=int, default=None, help="override optim.steps (total optimiser steps)")
     p.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint and start over")
     p.add_argument("--skip-done", action="store_true",
-                   help="do nothing when <out_dir>/checkpoints/last.pt already has this config at its final step")
+                   help="do nothing when <out_dir>/checkpoints/last.pt already has this config, was trained on the "
+                   "same upstream checkpoints and is at its final step")
+    p.add_argument("--fresh-if-changed", action="store_true",
+                   help="start over when the checkpoint was trained with another config or on other upstream "
+                   "checkpoints (default: refuse to resume it)")
     p.add_argument("--device", default="auto", choices=["auto", "cpu", "cuda"], help="auto: CUDA when present")
     p.set_defaults(func=run_train)
     return p
@@ -45,31 +49,28 @@ def run_train(args: argparse.Namespace) -> int:
     if args.skip_done and not args.fresh and stage_done(config):
         print(f"{config.stage}: {config.out_dir} is already trained to its final step (--skip-done)")
         return 0
-    metrics = run_stage(config, resume=not args.fresh, device=args.device)
+    metrics = run_stage(config, resume=not args.fresh, device=args.device, restart_stale=args.fresh_if_changed)
     print(" ".join(f"{k}={v:.4g}" for k, v in sorted(metrics.items())))
     return 0
 
 
 def stage_done(config) -> bool:
-    """True when the stage's ``last.pt`` holds the same config at its final step (``optim.steps``).
-    The stored config is read back through the current config classes, so fields added since
-    (whose defaults keep the old behaviour) do not make a finished stage look changed."""
+    """True when the stage's ``last.pt`` is of the same config (``optim.steps`` included), was
+    trained on the upstream checkpoints ``[inputs]`` holds now, and is at its final step
+    (:func:`synthcap.training.provenance.changes_since`)."""
     import torch
 
-    from synthcap.errors import ConfigError
-    from synthcap.models.config import stage_config_from_dict
-    from synthcap.training.finetune import stored_table
+    from synthcap.training.provenance import changes_since, stored_config, upstream_digests
+    from synthcap.training.stages import stage_inputs
     from synthcap.training.trainer import checkpoint_path
 
     path = checkpoint_path(config.out_dir)
     if not path.is_file():
         return False
     state = torch.load(path, map_location="cpu", weights_only=False)
-    try:
-        stored = stage_config_from_dict(stored_table(state.get("config", {}))).to_dict()
-    except (ConfigError, KeyError, TypeError):
+    if changes_since(state, config, upstream_digests(stage_inputs(config))):
         return False
-    return stored == config.to_dict() and state.get("step", 0) >= config.optim.steps
+    return stored_config(state).optim.steps == config.optim.steps and state.get("step", 0) >= config.optim.steps
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -44,14 +44,12 @@ from torch.utils.data import Subset
 
 from synthcap.data.totalcapture.protocol import TEST, select_fraction
 from synthcap.errors import ConfigError, InputFormatError
-from synthcap.models.config import StageConfig, stage_config_from_dict, to_table
+from synthcap.models.config import StageConfig, stage_config_from_dict, stored_table, to_table
 from synthcap.training.stages import build_task
 from synthcap.training.trainer import Task, Trainer, fit_and_finish, placement
 
 RECORD = "finetune.json"
 SPLIT_FOLDER = "train_takes"
-MODEL_PARTS = ("pvh_net", "temporal", "fusion")
-TOP_KEYS = ("stage", "size", "out_dir", "seed", "augment", "data", "optim", "inputs", "log")
 
 
 @dataclass(frozen=True)
@@ -108,14 +106,6 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     if missing:
         raise InputFormatError(f"not a synthcap stage checkpoint (lacks {missing})", path)
     return state
-
-
-def stored_table(config: dict[str, Any]) -> dict[str, Any]:
-    """A checkpoint's stored ``StageConfig.to_dict()`` as the TOML table :func:`stage_config_from_dict`
-    reads (plain JSON values: tuples become lists, as in a TOML file)."""
-    table = {k: config[k] for k in TOP_KEYS if k in config}
-    table["model"] = {k: config[k] for k in MODEL_PARTS if k in config}
-    return json.loads(json.dumps(table))
 
 
 def finetune_stage_config(state: dict[str, Any], config: FinetuneConfig, train_source: str, solved_dir: str = "",
@@ -276,5 +266,4 @@ def write_record(out: Path, config: FinetuneConfig, stage_config: StageConfig, k
 
 
 __all__ = ["FinetuneConfig", "check_not_test", "finetune_stage_config", "fraction_task", "load_checkpoint", "load_pretrained",
-           "pretrained_solve_config", "reinitialise", "run_finetune", "solved_folder", "split_source", "stored_table",
-           "write_record"]
+           "pretrained_solve_config", "reinitialise", "run_finetune", "solved_folder", "split_source", "write_record"]

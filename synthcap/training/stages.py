@@ -32,6 +32,7 @@ from synthcap.models.pvh_net import PVHNet
 from synthcap.models.temporal import JointLSTM
 from synthcap.motion.joint_sets import JOINT_SETS
 from synthcap.training.data import PVHDataset, StreamWindows, solved_imu_joints, take_arrays
+from synthcap.training.provenance import StaleCheckpointError, upstream_digests
 from synthcap.training.trainer import Placement, Task, Trainer, fit_and_finish, placement
 
 
@@ -288,17 +289,36 @@ STAGE_BUILDERS: dict[str, Callable[[StageConfig, Placement], Task]] = {
 }
 
 
+def stage_inputs(config: StageConfig) -> list[tuple[str, str]]:
+    """The ``[inputs]`` checkpoints (name, path) that ``config.stage`` reads."""
+    reads = {"pvh_net": (), "lstm_imu": (), "finetune": ("pvh_net", "lstm_vision", "lstm_imu", "fusion"),
+             "lstm_vision": ("pvh_net",), "fusion": ("pvh_net", "lstm_vision", "lstm_imu")}[config.stage]
+    if config.data.vision_input == "tri_cpm":
+        reads = tuple(r for r in reads if r != "pvh_net")
+    return [(name, getattr(config.inputs, name)) for name in reads]
+
+
 def build_task(config: StageConfig, where: Placement | None = None) -> Task:
     """The :class:`Task` of ``config.stage`` (loads and freezes the upstream checkpoints)."""
-    return STAGE_BUILDERS[config.stage](config, where or Placement())
+    task = STAGE_BUILDERS[config.stage](config, where or Placement())
+    return dataclasses.replace(task, upstream=upstream_digests(stage_inputs(config)))
 
 
-def run_stage(config: StageConfig, resume: bool = True, steps: int | None = None, device: str = "auto") -> dict[str, float]:
+def run_stage(config: StageConfig, resume: bool = True, steps: int | None = None, device: str = "auto",
+              restart_stale: bool = False) -> dict[str, float]:
     """Build, (resume,) train and checkpoint one stage; returns its metrics. Under torchrun, DDP.
     ``steps``: stop after that many steps in total (the learning-rate schedule still spans
-    ``config.optim.steps``; ``synthcap train --steps`` changes the config instead)."""
+    ``config.optim.steps``; ``synthcap train --steps`` changes the config instead).
+    ``restart_stale``: start over, instead of refusing, when the checkpoint was trained with
+    another config or on other upstream checkpoints."""
     where = placement(device)
     trainer = Trainer(config, build_task(config, where), where)
     if resume:
-        trainer.resume()
+        try:
+            trainer.resume()
+        except StaleCheckpointError as exc:
+            if not restart_stale:
+                raise
+            if where.main:
+                print(f"{config.stage}: starting over: {'; '.join(exc.changes)}", flush=True)
     return fit_and_finish(trainer, steps)

@@ -3,7 +3,8 @@
 Batches: a :class:`~torch.utils.data.DistributedSampler` (one replica without DDP) gives each
 epoch's seeded order; it is cut into per-process batches read whole (``dataset[list]``), so
 ``world`` processes with batch ``b`` see exactly the samples one process sees with batch
-``world * b``. Resuming restores parameters, optimiser, step, epoch and position in the
+``world * b``. Resuming (only a checkpoint of the same config and upstream checkpoints,
+:mod:`synthcap.training.provenance`) restores parameters, optimiser, step, epoch and position in the
 epoch, and every RNG (torch CPU / CUDA and the augmentation generator): a resumed run gives
 the same parameters as an uninterrupted one.
 
@@ -31,6 +32,7 @@ from torch.utils.data import DataLoader, Dataset, DistributedSampler
 
 from synthcap.errors import ConfigError
 from synthcap.models.config import OptimConfig, StageConfig
+from synthcap.training.provenance import StaleCheckpointError, changes_since, weights_digest
 
 # forward(model, batch on device, augmentation generator or None) -> (prediction, target, valid)
 Forward = Callable[[nn.Module, dict, "torch.Generator | None"], tuple[torch.Tensor, torch.Tensor, torch.Tensor]]
@@ -39,13 +41,15 @@ Forward = Callable[[nn.Module, dict, "torch.Generator | None"], tuple[torch.Tens
 @dataclass
 class Task:
     """What a stage trains: the module, its data and how a batch becomes (prediction, target, valid).
-    ``model_meta`` (kind + resolved config) goes into checkpoints to rebuild the module."""
+    ``model_meta`` (kind + resolved config) goes into checkpoints to rebuild the module;
+    ``upstream`` (``[inputs]`` name -> weights digest of the checkpoints the task read) too."""
 
     model: nn.Module
     train: Dataset
     forward: Forward
     model_meta: dict[str, Any]
     val: Dataset | None = None
+    upstream: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass
@@ -178,10 +182,11 @@ class Trainer:
 
     # ------------------------------------------------------------------ checkpoints
     def state(self) -> dict:
+        weights = self.module.state_dict()
         return {
             "stage": self.config.stage, "config": self.config.to_dict(), "model_meta": self.task.model_meta,
             "code_version": code_version(), "metrics": dict(self.metrics),
-            "model": self.module.state_dict(),
+            "model": weights, "weights_digest": weights_digest(weights), "upstream": dict(self.task.upstream),
             "optimizer": None if self.optimizer is None else self.optimizer.state_dict(),
             "step": self.step, "epoch": self.epoch, "position": self.position,
             "rng": {"torch": torch.get_rng_state(), "generator": self.generator.get_state(),
@@ -199,13 +204,19 @@ class Trainer:
         return path
 
     def resume(self, path: str | Path | None = None) -> bool:
-        """Load ``path`` (default ``last.pt`` in ``out_dir``) if it exists; True if loaded."""
+        """Load ``path`` (default ``last.pt`` in ``out_dir``) if it exists; True if loaded.
+        :class:`~synthcap.training.provenance.StaleCheckpointError` (nothing loaded) when the
+        checkpoint was trained with another config or on other upstream checkpoints
+        (:func:`~synthcap.training.provenance.changes_since`)."""
         path = Path(path) if path else checkpoint_path(self.out_dir)
         if not path.is_file():
             return False
         state = torch.load(path, map_location="cpu", weights_only=False)
         if state.get("stage") != self.config.stage:
             raise ConfigError(f"{path}: checkpoint of stage {state.get('stage')!r}, not {self.config.stage!r}")
+        changes = changes_since(state, self.config, self.task.upstream)
+        if changes:
+            raise StaleCheckpointError(path, changes)
         self.module.load_state_dict(state["model"])
         if self.optimizer is not None:
             self.optimizer.load_state_dict(state["optimizer"])

@@ -1,0 +1,104 @@
+"""What a checkpoint was trained from, and whether a run may continue it.
+
+Every checkpoint records the digest of its own weights (``weights_digest``) and of the
+upstream checkpoints its stage read (``upstream``: ``[inputs]`` name -> digest). A run
+continues a checkpoint only when nothing that shaped it has changed: the stage config apart
+from :data:`CONTINUABLE` fields, and the upstream checkpoints' weights (a retrained convnet
+at the same path makes the vision LSTM trained on it stale). Not tracked: the contents of the
+data folders and of the solved-IMU folder (same paths are taken as the same data; the
+generator and the solve are deterministic).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Any, Iterable
+
+import torch
+
+from synthcap.errors import ConfigError
+from synthcap.models.config import StageConfig, stage_config_from_dict, stored_table
+
+# Config fields a run may change and still continue a checkpoint: the length of the run
+# (a longer schedule; optim.decay_from then follows the new length), logging, data loading
+# and where the run writes.
+CONTINUABLE = ("optim.steps", "data.num_workers", "out_dir")
+CONTINUABLE_TABLES = ("log.",)
+
+
+def weights_digest(state_dict: dict[str, torch.Tensor]) -> str:
+    """A digest (16 hex digits) of a state dict's names, dtypes, shapes and values: equal
+    for bit-identical weights, independent of how the checkpoint file was pickled."""
+    h = hashlib.sha256()
+    for name in sorted(state_dict):
+        t = state_dict[name].detach().cpu().contiguous()
+        h.update(f"{name}:{t.dtype}:{tuple(t.shape)};".encode())
+        h.update(t.reshape(-1).view(torch.uint8).numpy().tobytes())
+    return h.hexdigest()[:16]
+
+
+def checkpoint_digest(path: str | Path) -> str:
+    """The weights digest of the checkpoint at ``path`` (recorded, or computed for checkpoints
+    written before digests were recorded)."""
+    state = torch.load(path, map_location="cpu", weights_only=False)
+    return state.get("weights_digest") or weights_digest(state["model"])
+
+
+def upstream_digests(inputs: Iterable[tuple[str, str]]) -> dict[str, str]:
+    """``[inputs]`` name -> weights digest of each (name, checkpoint path) that exists."""
+    return {name: checkpoint_digest(path) for name, path in inputs if path and Path(path).is_file()}
+
+
+def _flat(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        if isinstance(value, dict):
+            out.update(_flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def _continuable(key: str, upstream_recorded: bool) -> bool:
+    return (key in CONTINUABLE or key.startswith(CONTINUABLE_TABLES)
+            or (upstream_recorded and key.startswith("inputs.")))  # the digests say whether they changed
+
+
+def stored_config(state: dict[str, Any]) -> StageConfig:
+    """A checkpoint's stage config read back through the current config classes (fields added
+    since take their defaults, which keep the old behaviour); ConfigError if unreadable."""
+    try:
+        return stage_config_from_dict(stored_table(state.get("config", {})), "checkpoint config")
+    except (KeyError, TypeError) as exc:
+        raise ConfigError(f"checkpoint config unreadable ({exc})") from None
+
+
+def changes_since(state: dict[str, Any], config: StageConfig, upstream: dict[str, str]) -> list[str]:
+    """What differs between checkpoint ``state`` and a run of ``config`` on ``upstream``
+    (:func:`upstream_digests`), as readable lines; empty when the run may continue it.
+    Checkpoints from before upstream digests were recorded compare ``[inputs]`` paths instead."""
+    try:
+        old = _flat(stored_config(state).to_dict())
+    except ConfigError as exc:
+        return [str(exc)]
+    new = _flat(config.to_dict())
+    recorded = state.get("upstream")
+    changes = [f"{key} {old.get(key)!r} -> {new.get(key)!r}" for key in sorted(old.keys() | new.keys())
+               if old.get(key) != new.get(key) and not _continuable(key, recorded is not None)]
+    for name in sorted((recorded or {}).keys() | (upstream.keys() if recorded is not None else set())):
+        if recorded.get(name) != upstream.get(name):
+            changes.append(f"upstream inputs.{name} is not the checkpoint it was trained on "
+                           f"(weights {recorded.get(name)} then, {upstream.get(name)} now)")
+    if state.get("step", 0) > config.optim.steps:
+        changes.append(f"it is at step {state['step']}, past optim.steps = {config.optim.steps}")
+    return changes
+
+
+class StaleCheckpointError(ConfigError):
+    """A checkpoint that a run of a changed config or on retrained upstream checkpoints cannot continue."""
+
+    def __init__(self, path: str | Path, changes: list[str]):
+        self.path, self.changes = Path(path), changes
+        super().__init__(f"{path}: cannot resume this checkpoint: {'; '.join(changes)}. Start over with --fresh "
+                         "(or put the config back as it was)")
