@@ -43,7 +43,7 @@ from synthcap.models import DenseFusion, JointLSTM, PVHNet, model_preset
 from synthcap.solve.take_solve import solve_take
 from synthcap.predict.pipeline import LookbackStream, PipelineCheckpoints, PipelineNets, PosePipeline
 from synthcap.predict.speed import LOSSY_OPTIONS, SPEED_OPTIONS, speed_up
-from synthcap.predict.vision_process import VisionProcess
+from synthcap.predict.vision_process import VisionProcess, parts_left_here
 
 WARMUP = 3
 
@@ -220,7 +220,7 @@ def two_processes(nets: PipelineNets, options: tuple[str, ...], take, imu: bool)
     """Seconds per frame of :meth:`PosePipeline.stream` with a :class:`VisionProcess`
     (1 torch thread per process; ``imu``: the IMU branch runs in it too), and the outputs."""
     _threads(1)
-    pipeline = PosePipeline(PipelineCheckpoints(), speed_up(nets, options) if options else nets)
+    pipeline = PosePipeline(PipelineCheckpoints(), speed_up(nets, options, parts_left_here(imu)))
     with VisionProcess(nets, options, threads=1, imu=imu) as worker:
         pipeline.vision_process = worker
         list(pipeline.stream(take))

@@ -367,3 +367,15 @@ def test_vision_process_streams_the_numbers_of_step(trained):
                 worker.receive()
     with pytest.raises(ConfigError, match="plain synthcap networks"):
         VisionProcess(speed_up(plain.nets, ("jit_freeze",)))
+
+
+def test_speed_up_converts_only_the_parts_left_beside_a_vision_process(trained):
+    from synthcap.predict.speed import speed_up
+    from synthcap.predict.vision_process import parts_left_here
+
+    nets = PosePipeline.load(checkpoint_path(trained / "fusion")).nets
+    assert parts_left_here(False) == ("lstm_imu", "fusion") and parts_left_here(True) == ("fusion",)
+    here = speed_up(nets, ("jit_freeze", "lstm_int8"), parts_left_here(False))
+    assert here.pvh_net is nets.pvh_net and here.lstm_vision is nets.lstm_vision  # the worker's: not traced here
+    assert isinstance(here.fusion, torch.jit.ScriptModule) and here.lstm_imu is not nets.lstm_imu
+    assert speed_up(nets, ("lstm_int8",), parts_left_here(True)).lstm_imu is nets.lstm_imu

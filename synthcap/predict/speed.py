@@ -30,7 +30,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import warnings
-from typing import Sequence
+from typing import Collection, Sequence
 
 import torch
 from torch import nn
@@ -121,39 +121,47 @@ def _traced(net: nn.Module, example: tuple[torch.Tensor, ...], optimize: bool) -
         return torch.jit.optimize_for_inference(frozen) if optimize else frozen
 
 
-def speed_up(nets, options: Sequence[str]):
-    """``nets`` (:class:`~synthcap.predict.pipeline.PipelineNets`) with ``options`` applied
-    (new modules; the originals are left as they are)."""
+NET_PARTS = ("pvh_net", "lstm_vision", "lstm_imu", "fusion")
+
+
+def speed_up(nets, options: Sequence[str], parts: Collection[str] = NET_PARTS):
+    """``nets`` (:class:`~synthcap.predict.pipeline.PipelineNets`) with ``options`` applied to
+    the nets named in ``parts`` (new modules; the originals, and the nets not named, are left
+    as they are: e.g. the convnet a :class:`~synthcap.predict.vision_process.VisionProcess` runs)."""
     unknown = [o for o in options if o not in SPEED_OPTIONS + LOSSY_OPTIONS]
     if unknown:
         raise ConfigError(f"unknown speed options {unknown}; choose from {', '.join(SPEED_OPTIONS + LOSSY_OPTIONS)}")
     out = dataclasses.replace(nets)
-    volume = None
-    if nets.pvh_net is not None:
-        cfg = nets.pvh_net.config
-        volume = torch.rand((1, cfg.in_channels) + (cfg.grid,) * 3, generator=torch.Generator().manual_seed(0))
-        volume = volume.to(next(nets.pvh_net.parameters()).device)
-        if "mkldnn" in options and volume.device.type != "cpu":
-            raise ConfigError("the mkldnn speed option is for CPU networks")
-    if "convnet_bf16" in options and out.pvh_net is not None:
+    trace = "jit_freeze" in options or "optimize_for_inference" in options
+    optimize = "optimize_for_inference" in options
+    if nets.pvh_net is not None and "pvh_net" in parts:
+        out.pvh_net = _convnet(nets.pvh_net, options, trace, optimize)
+    if nets.fusion is not None and "fusion" in parts and trace:
+        device = next(nets.fusion.parameters()).device
+        joints = torch.zeros((1, nets.fusion.config.joints, 3), device=device)
+        out.fusion = _traced(nets.fusion, (joints, joints), optimize)
+    if "lstm_int8" in options:
+        lstms = [k for k in ("lstm_vision", "lstm_imu") if k in parts and getattr(nets, k) is not None]
+        if any(next(getattr(nets, k).parameters()).device.type != "cpu" for k in lstms):
+            raise ConfigError("the lstm_int8 speed option is for CPU networks")
+        for k in lstms:
+            setattr(out, k, _Int8Cells(getattr(nets, k)))
+    return out
+
+
+def _convnet(net: nn.Module, options: Sequence[str], trace: bool, optimize: bool) -> nn.Module:
+    """The PVH convnet with the convnet options of ``options``."""
+    cfg = net.config
+    volume = torch.rand((1, cfg.in_channels) + (cfg.grid,) * 3, generator=torch.Generator().manual_seed(0))
+    volume = volume.to(next(net.parameters()).device)
+    if "mkldnn" in options and volume.device.type != "cpu":
+        raise ConfigError("the mkldnn speed option is for CPU networks")
+    if "convnet_bf16" in options:
         if "channels_last_3d" in options or "mkldnn" in options:
             raise ConfigError("convnet_bf16 replaces the convnet's layout: not with channels_last_3d or mkldnn")
-        out.pvh_net = _Bfloat16(out.pvh_net)
-    if "channels_last_3d" in options and out.pvh_net is not None:
-        out.pvh_net = _ChannelsLast(out.pvh_net)
-    if "mkldnn" in options and out.pvh_net is not None:
-        out.pvh_net = _Mkldnn(out.pvh_net)
-    trace = "jit_freeze" in options or "optimize_for_inference" in options
-    if trace:
-        optimize = "optimize_for_inference" in options
-        with torch.no_grad():
-            joints = out.pvh_net(volume) if out.pvh_net is not None else None
-        if out.pvh_net is not None:
-            out.pvh_net = _traced(out.pvh_net, (volume,), optimize)
-        if out.fusion is not None and joints is not None:
-            out.fusion = _traced(out.fusion, (joints, joints), optimize)
-    if "lstm_int8" in options:
-        if any(next(m.parameters()).device.type != "cpu" for m in (out.lstm_vision, out.lstm_imu) if m is not None):
-            raise ConfigError("the lstm_int8 speed option is for CPU networks")
-        out.lstm_vision, out.lstm_imu = (None if m is None else _Int8Cells(m) for m in (out.lstm_vision, out.lstm_imu))
-    return out
+        net = _Bfloat16(net)
+    if "channels_last_3d" in options:
+        net = _ChannelsLast(net)
+    if "mkldnn" in options:
+        net = _Mkldnn(net)
+    return _traced(net, (volume,), optimize) if trace else net

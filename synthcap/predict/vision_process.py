@@ -35,6 +35,17 @@ from synthcap.models import JointLSTM, PVHNet
 POLL_S = 1.0
 
 
+def worker_parts(imu: bool) -> tuple[str, ...]:
+    """The pipeline nets a :class:`VisionProcess` runs (``imu``: the IMU LSTM too)."""
+    return ("pvh_net", "lstm_vision") + (("lstm_imu",) if imu else ())
+
+
+def parts_left_here(imu: bool) -> tuple[str, ...]:
+    """The pipeline nets the main process still runs beside a :class:`VisionProcess`: the ones
+    to give :func:`~synthcap.predict.speed.speed_up` there (the worker applies its own)."""
+    return tuple(k for k in ("pvh_net", "lstm_vision", "lstm_imu", "fusion") if k not in worker_parts(imu))
+
+
 def _rebuild(net: torch.nn.Module | None):
     """What rebuilds ``net`` in another process: its class, config and weights (not the
     checkpoint dict a loaded net carries)."""
@@ -106,8 +117,7 @@ class VisionProcess:
     def __init__(self, nets, speed: Sequence[str] = (), threads: int = 1, imu: bool = False):
         if nets.pvh_net is None:
             raise ConfigError("the vision process runs the PVH convnet: these nets have none")
-        parts = ("pvh_net", "lstm_vision") + (("lstm_imu",) if imu else ())
-        recipes = {k: _rebuild(getattr(nets, k)) for k in parts}
+        recipes = {k: _rebuild(getattr(nets, k)) for k in worker_parts(imu)}
         device = next(nets.pvh_net.parameters()).device
         if device.type != "cpu":
             raise ConfigError(f"the vision process is for CPU inference (the networks are on {device})")
