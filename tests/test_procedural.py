@@ -207,6 +207,17 @@ def test_walking_is_human(walk: Motion) -> None:
     assert 50.0 < knee.max() < 80.0  # swing-phase knee flexion of a normal gait (~60 deg)
 
 
+def test_walking_swing_feet_are_as_fast_as_measured_ones() -> None:
+    # The Bandai walks in ../shared/mocap (1.2-1.5 m/s) peak at 4.3-5.4 m/s at the toe tips,
+    # 3.6-4.5 m/s at the ankles (99.5th percentile of frame-to-frame speeds); a quintic
+    # smoothstep swing gave 7.9 and 7.2 here (a turn's outer foot is the fastest).
+    m = walking(10.0, speed=1.3, turn_degrees=180.0, seed=3)
+    speed = np.linalg.norm(np.diff(m.joint_positions(), axis=0), axis=-1) * m.fps
+    for side in ("Right", "Left"):
+        toe, ankle = (speed[:, m.skeleton.index(f"{side}{n}")].max() for n in ("Toe_End", "Foot"))
+        assert 4.0 < toe < 5.8 and 3.5 < ankle < 5.5, (side, toe, ankle)
+
+
 @pytest.mark.parametrize("side", ["Right", "Left"])
 def test_walking_feet_do_not_slide_and_stand_on_the_floor(walk: Motion, side: str) -> None:
     contact = P.foot_contact(walk, side, CONTACT)

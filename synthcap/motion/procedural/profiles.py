@@ -21,6 +21,24 @@ def bump(x: np.ndarray) -> np.ndarray:
     return 64.0 * (x * (1.0 - x)) ** 3
 
 
+def eased_travel(x: np.ndarray, rise: float) -> np.ndarray:
+    """0 for x <= 0, 1 for x >= 1: a travel whose speed rises by :func:`smoothstep` over the first
+    ``rise`` (0 < rise <= 0.5) of the interval, holds, and falls over the last ``rise``. Its peak
+    speed is ``1 / (1 - rise)`` times the mean (the quintic :func:`smoothstep`'s is 1.875); C2
+    at the ends (speed and acceleration vanish there)."""
+    if not 0.0 < rise <= 0.5:
+        raise ValueError(f"eased_travel: rise must be in (0, 0.5], got {rise!r}")
+    x = np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)
+
+    def eased(y):  # the integral of smoothstep over [0, y], y in [0, 1]
+        return y**4 * (y * (y - 3.0) + 2.5)
+
+    head = rise * eased(np.minimum(x, rise) / rise)
+    middle = np.clip(x, rise, 1.0 - rise) - rise
+    tail = rise * (0.5 - eased(np.clip((1.0 - x) / rise, 0.0, 1.0))) * (x > 1.0 - rise)
+    return (head + middle + tail) / (1.0 - rise)
+
+
 def ramp(t: np.ndarray, duration: float, rise: float) -> np.ndarray:
     """1 on [rise, duration - rise], rising/falling by :func:`smoothstep` over ``rise`` at each end."""
     t = np.asarray(t, dtype=np.float64)

@@ -19,9 +19,11 @@ Construction (all lengths scale with the skeleton's stature H):
 4. A planted foot does not move: flat on the floor (ankle at rest ankle height), yawed to
    the path heading plus toe-out. In late stance the heel rises, the foot pivoting about
    its fixed toe tip. The swing toe tip follows the path's offset curve to the next plant
-   (C2 smoothstep, still for the first 8% and last 5% of the swing so the foot lifts
-   before moving and stops before touching down), lifted by a C2 bump; the foot levels out
-   by mid-swing and lands flat.
+   (still for the first 8% and last 5% of the swing so the foot lifts before moving and stops
+   before touching down; in between its speed rises smoothly over a quarter of the travel,
+   holds and falls again: a peak 4/3 of the mean, 5-5.6 m/s for the toe at 1.3 m/s, near
+   the Bandai walks' 4.3-5.4 m/s at 1.2-1.5 m/s; a quintic smoothstep gave 7.5-7.9 m/s),
+   lifted by a C2 bump; the foot levels out by mid-swing and lands flat.
 5. The pelvis follows the path with lateral sway towards the stance foot, rotation
    (the swing-side hip forward) and list; its height is the highest at which every foot
    on the floor is reached with the knee still flexed by ``stance_knee``, smoothed from
@@ -46,7 +48,7 @@ from synthcap.motion.joint_sets import TC21
 from synthcap.motion.procedural.leg_ik import LegGeometry, solve_leg
 from synthcap.motion.procedural.limits import JOINT_LIMITS, anatomical_to_local, joint_angles, joint_rotation
 from synthcap.motion.procedural.pose import FPS, floor_offset, frame_times, full_rotations, resolve_skeleton
-from synthcap.motion.procedural.profiles import bump, keyframes, ramp, saturate, smoothstep
+from synthcap.motion.procedural.profiles import bump, eased_travel, keyframes, ramp, saturate, smoothstep
 from synthcap.motion.skeleton import Motion, Skeleton
 
 SIDES = (("Right", -1.0, 0), ("Left", 1.0, 1))  # name, lateral sign (+X is left), phase offset
@@ -65,6 +67,7 @@ class GaitStyle:
     toe_clearance: float = 0.03  # peak toe-tip lift in mid-swing
     lift_delay: float = 0.08  # fraction of the swing the foot rises before moving forward
     land_delay: float = 0.05  # fraction of the swing the foot descends after stopping
+    swing_rise: float = 0.25  # fraction of the forward travel over which the foot speeds up (and slows down)
     plant_lag: float = 0.1  # step units: plants lie this far behind the mid-stance pelvis
     heel_off: float = 0.05  # step units after mid-stance at which the heel starts to rise
     toe_off_pitch: float = 35.0  # foot pitch (heel up, about the toe tip) at toe-off
@@ -217,7 +220,7 @@ def _foot_track(
     u = phi - prev
     s_a, s_b = plan.plant(prev), plan.plant(prev + 2.0)
     tau = np.clip((u - duty) / (2.0 - 2.0 * duty), 0.0, 1.0)
-    h = smoothstep((tau - style.lift_delay) / (1.0 - style.lift_delay - style.land_delay))
+    h = eased_travel((tau - style.lift_delay) / (1.0 - style.lift_delay - style.land_delay), style.swing_rise)
     xy, psi = path.at(s_a + (s_b - s_a) * h)
     xy = xy + lateral * style.step_width * stature * left_of(psi)
     yaw = psi + lateral * np.radians(style.toe_out)
