@@ -94,6 +94,11 @@ def test_finetune_from_pretrained_and_from_scratch(data, tmp_path):
     assert record["train_takes"] == [str(p.resolve()) for p in takes]
     assert record["items_total"] == record["items_used"] == 3 * (FRAMES - LOOKBACK + 1)
     assert json.loads((tmp_path / "scratch" / "finetune.json").read_text())["mode"] == "from_scratch"
+    # the other start, or another share of the frames, into the same folder: not resumed
+    with pytest.raises(ConfigError, match=r"finetune.pretrained: [0-9a-f]{16} then, none \(--from-scratch\) now"):
+        _cli(["finetune", str(pretrained), "--out", str(tmp_path / "ft"), "--from-scratch", *common])
+    with pytest.raises(ConfigError, match=r"finetune.fraction: 1 \(seed 0\) then, 0.5 \(seed 0\) now"):
+        _cli(["finetune", str(pretrained), "--out", str(tmp_path / "ft"), "--fraction", "0.5", *common])
 
 
 def test_fraction_is_a_deterministic_subset(data, tmp_path):

@@ -45,6 +45,7 @@ from torch.utils.data import Subset
 from synthcap.data.totalcapture.protocol import TEST, select_fraction
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.models.config import StageConfig, stage_config_from_dict, stored_table, to_table
+from synthcap.training.provenance import checkpoint_digest
 from synthcap.training.stages import build_task
 from synthcap.training.trainer import Task, Trainer, fit_and_finish, placement
 
@@ -240,6 +241,9 @@ def run_finetune(config: FinetuneConfig, device: str = "auto", resume: bool = Tr
         load_pretrained(task, state, str(config.pretrained))
     total = len(task.train)
     task, keep = fraction_task(task, config.fraction, config.fraction_seed)
+    start = "none (--from-scratch)" if config.from_scratch else checkpoint_digest(config.pretrained)
+    task = dataclasses.replace(task, upstream={**task.upstream, "finetune.pretrained": start,
+                                               "finetune.fraction": f"{config.fraction:g} (seed {config.fraction_seed})"})
     trainer = Trainer(stage_config, task, where)
     if resume:
         trainer.resume()

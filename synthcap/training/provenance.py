@@ -1,7 +1,8 @@
 """What a checkpoint was trained from, and whether a run may continue it.
 
 Every checkpoint records the digest of its own weights (``weights_digest``) and of the
-upstream checkpoints its stage read (``upstream``: ``[inputs]`` name -> digest). A run
+upstream checkpoints its stage read (``upstream``: ``[inputs]`` name -> digest; a fine-tune
+adds its pretrained checkpoint and its share of the training frames). A run
 continues a checkpoint only when nothing that shaped it has changed: the stage config apart
 from :data:`CONTINUABLE` fields, and the upstream checkpoints' weights (a retrained convnet
 at the same path makes the vision LSTM trained on it stale). Not tracked: the contents of the
@@ -11,6 +12,7 @@ generator and the solve are deterministic).
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from pathlib import Path
 from typing import Any, Iterable
@@ -18,13 +20,14 @@ from typing import Any, Iterable
 import torch
 
 from synthcap.errors import ConfigError
-from synthcap.models.config import StageConfig, stage_config_from_dict, stored_table
+from synthcap.models.config import InputsConfig, StageConfig, stage_config_from_dict, stored_table
 
 # Config fields a run may change and still continue a checkpoint: the length of the run
 # (a longer schedule; optim.decay_from then follows the new length), logging, data loading
 # and where the run writes.
 CONTINUABLE = ("optim.steps", "data.num_workers", "out_dir")
 CONTINUABLE_TABLES = ("log.",)
+INPUT_NAMES = tuple(f.name for f in dataclasses.fields(InputsConfig))
 
 
 def weights_digest(state_dict: dict[str, torch.Tensor]) -> str:
@@ -87,9 +90,13 @@ def changes_since(state: dict[str, Any], config: StageConfig, upstream: dict[str
     changes = [f"{key} {old.get(key)!r} -> {new.get(key)!r}" for key in sorted(old.keys() | new.keys())
                if old.get(key) != new.get(key) and not _continuable(key, recorded is not None)]
     for name in sorted((recorded or {}).keys() | (upstream.keys() if recorded is not None else set())):
-        if recorded.get(name) != upstream.get(name):
-            changes.append(f"upstream inputs.{name} is not the checkpoint it was trained on "
-                           f"(weights {recorded.get(name)} then, {upstream.get(name)} now)")
+        then, now = recorded.get(name), upstream.get(name)
+        if then == now:
+            continue
+        if name in INPUT_NAMES:
+            changes.append(f"upstream inputs.{name} is not the checkpoint it was trained on (weights {then} then, {now} now)")
+        else:
+            changes.append(f"{name}: {then} then, {now} now")
     if state.get("step", 0) > config.optim.steps:
         changes.append(f"it is at step {state['step']}, past optim.steps = {config.optim.steps}")
     return changes
