@@ -17,7 +17,8 @@
 # Resumable: generate keeps complete takes, solve-imu keeps files with the same settings, train
 # --skip-done skips a stage already at its final step with the same config and upstream
 # checkpoints (--fresh-if-changed: one whose config or upstream changed is trained again, so
-# are the stages downstream of it; delete OUT/train/<stage> to retrain one by hand), a row's
+# are the stages downstream of it; not tracked: regenerated takes, a refitted prior or a new
+# solve: delete OUT/train/<stage> to retrain one by hand), a row's
 # predictions file is kept while it is newer than its checkpoint. OUT/times.tsv logs each step's wall time.
 # SYNTHCAP overrides the synthcap command (default .venv/bin/synthcap); TRAIN_THREADS the torch
 # threads of the training steps (default 1: on a shared 2-core machine OpenMP spinning costs more

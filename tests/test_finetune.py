@@ -97,8 +97,13 @@ def test_finetune_from_pretrained_and_from_scratch(data, tmp_path):
     # the other start, or another share of the frames, into the same folder: not resumed
     with pytest.raises(ConfigError, match=r"finetune.pretrained: [0-9a-f]{16} then, none \(--from-scratch\) now"):
         _cli(["finetune", str(pretrained), "--out", str(tmp_path / "ft"), "--from-scratch", *common])
-    with pytest.raises(ConfigError, match=r"finetune.fraction: 1 \(seed 0\) then, 0.5 \(seed 0\) now"):
+    with pytest.raises(ConfigError, match=r"finetune.fraction: 1.0 then, 0.5 \(seed 0\) now"):
         _cli(["finetune", str(pretrained), "--out", str(tmp_path / "ft"), "--fraction", "0.5", *common])
+    with pytest.raises(ConfigError, match=r"finetune.train_takes: [0-9a-f]{16} then, [0-9a-f]{16} now"):
+        _cli(["finetune", str(pretrained), "--out", str(tmp_path / "ft"), *common[:3], *common[4:]])  # one take fewer
+    longer = [*common[:common.index("--steps") + 1], "4", *common[common.index("--steps") + 2:]]
+    assert _cli(["finetune", str(pretrained), "--out", str(tmp_path / "ft"), *longer]) == 0  # the same run, longer
+    assert torch.load(checkpoint_path(tmp_path / "ft"), weights_only=False)["step"] == 4
 
 
 def test_fraction_is_a_deterministic_subset(data, tmp_path):

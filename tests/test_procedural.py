@@ -207,6 +207,22 @@ def test_walking_is_human(walk: Motion) -> None:
     assert 50.0 < knee.max() < 80.0  # swing-phase knee flexion of a normal gait (~60 deg)
 
 
+@pytest.mark.parametrize("rise", [0.05, 0.25, 0.5])
+def test_eased_travel_goes_from_0_to_1_with_the_stated_peak_speed(rise: float) -> None:
+    from synthcap.motion.procedural.profiles import eased_travel
+
+    x = np.linspace(-0.2, 1.2, 140001)
+    p = eased_travel(x, rise)
+    assert p[x <= 0].max() == 0.0 and np.allclose(p[x >= 1], 1.0, atol=1e-12) and np.all(np.diff(p) >= -1e-15)
+    speed = np.gradient(p, x)
+    assert speed.max() == pytest.approx(1.0 / (1.0 - rise), rel=1e-4)
+    inside = (x > 0) & (x < 1)
+    accel = np.gradient(speed, x)
+    assert abs(accel[inside][0]) < 1e-2 and abs(accel[inside][-1]) < 1e-2  # C2: at rest, not accelerating, at both ends
+    with pytest.raises(ValueError, match="rise"):
+        eased_travel(x, 0.6)
+
+
 def test_walking_swing_feet_are_as_fast_as_measured_ones() -> None:
     # The Bandai walks in ../shared/mocap (1.2-1.5 m/s) peak at 4.3-5.4 m/s at the toe tips,
     # 3.6-4.5 m/s at the ankles (99.5th percentile of frame-to-frame speeds); a quintic

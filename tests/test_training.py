@@ -4,6 +4,7 @@ decrease, the stage chain, exact resume and DDP (gloo, 2 processes) against one 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import socket
@@ -247,6 +248,14 @@ def test_a_checkpoint_of_another_config_or_upstream_is_not_resumed(take, tmp_pat
     assert retrained["step"] == 3 and retrained["upstream"] == {"pvh_net": new_convnet} != state["upstream"]
     assert main(["train", str(toml), "--skip-done", "--device", "cpu"]) == 0
     assert "already trained" in capsys.readouterr().out
+    # a checkpoint from before digests were recorded: resumed, with the [inputs] paths compared instead
+    old = {k: v for k, v in retrained.items() if k not in ("weights_digest", "upstream")}
+    torch.save(old, checkpoint_path(tmp_path / "lstm_vision"))
+    moved = _config(take, tmp_path, "lstm_vision", inputs={"pvh_net": str(tmp_path / "elsewhere.pt")},
+                    optim={"batch_size": 4, "steps": 4})
+    with pytest.raises(StaleCheckpointError, match=r"cannot resume this checkpoint: inputs.pvh_net '[^']*' -> '[^']*elsewhere.pt'\."):
+        Trainer(moved, dataclasses.replace(build_task(longer), upstream={"pvh_net": "its digest"})).resume()
+    assert run_stage(_config(take, tmp_path, "lstm_vision", optim={"batch_size": 4, "steps": 4}), device="cpu")
 
 
 def _free_port() -> int:

@@ -131,6 +131,8 @@ def speed_up(nets, options: Sequence[str], parts: Collection[str] = NET_PARTS):
     unknown = [o for o in options if o not in SPEED_OPTIONS + LOSSY_OPTIONS]
     if unknown:
         raise ConfigError(f"unknown speed options {unknown}; choose from {', '.join(SPEED_OPTIONS + LOSSY_OPTIONS)}")
+    if "convnet_bf16" in options and ("channels_last_3d" in options or "mkldnn" in options):
+        raise ConfigError("convnet_bf16 replaces the convnet's layout: not with channels_last_3d or mkldnn")
     out = dataclasses.replace(nets)
     trace = "jit_freeze" in options or "optimize_for_inference" in options
     optimize = "optimize_for_inference" in options
@@ -157,8 +159,6 @@ def _convnet(net: nn.Module, options: Sequence[str], trace: bool, optimize: bool
     if "mkldnn" in options and volume.device.type != "cpu":
         raise ConfigError("the mkldnn speed option is for CPU networks")
     if "convnet_bf16" in options:
-        if "channels_last_3d" in options or "mkldnn" in options:
-            raise ConfigError("convnet_bf16 replaces the convnet's layout: not with channels_last_3d or mkldnn")
         net = _Bfloat16(net)
     if "channels_last_3d" in options:
         net = _ChannelsLast(net)

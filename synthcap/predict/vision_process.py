@@ -30,6 +30,7 @@ import torch
 
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.models import JointLSTM, PVHNet
+from synthcap.predict.speed import NET_PARTS
 
 # Seconds between liveness checks while waiting for the worker.
 POLL_S = 1.0
@@ -43,7 +44,7 @@ def worker_parts(imu: bool) -> tuple[str, ...]:
 def parts_left_here(imu: bool) -> tuple[str, ...]:
     """The pipeline nets the main process still runs beside a :class:`VisionProcess`: the ones
     to give :func:`~synthcap.predict.speed.speed_up` there (the worker applies its own)."""
-    return tuple(k for k in ("pvh_net", "lstm_vision", "lstm_imu", "fusion") if k not in worker_parts(imu))
+    return tuple(k for k in NET_PARTS if k not in worker_parts(imu))
 
 
 def _rebuild(net: torch.nn.Module | None):

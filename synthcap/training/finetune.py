@@ -31,6 +31,7 @@ and the selection; checkpoints go to ``<out_dir>/checkpoints`` as for ``synthcap
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
 from dataclasses import dataclass
@@ -45,7 +46,7 @@ from torch.utils.data import Subset
 from synthcap.data.totalcapture.protocol import TEST, select_fraction
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.models.config import StageConfig, stage_config_from_dict, stored_table, to_table
-from synthcap.training.provenance import checkpoint_digest
+from synthcap.training.provenance import state_digest
 from synthcap.training.stages import build_task
 from synthcap.training.trainer import Task, Trainer, fit_and_finish, placement
 
@@ -146,6 +147,21 @@ def split_source(takes: Sequence[str | Path], folder: Path) -> str:
     return str(folder)
 
 
+def finetune_provenance(config: FinetuneConfig, state: dict[str, Any], source: str) -> dict[str, str]:
+    """What a fine-tune starts from beyond its stage config, for its checkpoints' ``upstream``
+    (a rerun into the same folder resumes only if these are the same): the pretrained weights
+    (or none), the train takes (resolved paths and sizes: a re-import with other options
+    changes them) and the share of their frames."""
+    from synthcap.data.hdf5_take import take_paths
+
+    takes = hashlib.sha256()
+    for path in sorted(take_paths(source)):
+        takes.update(f"{path.resolve()}:{path.stat().st_size};".encode())
+    share = repr(config.fraction) + ("" if config.fraction >= 1.0 else f" (seed {config.fraction_seed})")
+    return {"finetune.pretrained": "none (--from-scratch)" if config.from_scratch else state_digest(state),
+            "finetune.train_takes": takes.hexdigest()[:16], "finetune.fraction": share}
+
+
 def check_not_test(paths: Sequence[Path]) -> None:
     """ConfigError when a TotalCapture take of the test split (walking2, freestyle3, acting3 of any
     subject) is among the training takes: the protocol never trains on them."""
@@ -241,9 +257,7 @@ def run_finetune(config: FinetuneConfig, device: str = "auto", resume: bool = Tr
         load_pretrained(task, state, str(config.pretrained))
     total = len(task.train)
     task, keep = fraction_task(task, config.fraction, config.fraction_seed)
-    start = "none (--from-scratch)" if config.from_scratch else checkpoint_digest(config.pretrained)
-    task = dataclasses.replace(task, upstream={**task.upstream, "finetune.pretrained": start,
-                                               "finetune.fraction": f"{config.fraction:g} (seed {config.fraction_seed})"})
+    task = dataclasses.replace(task, upstream={**task.upstream, **finetune_provenance(config, state, source)})
     trainer = Trainer(stage_config, task, where)
     if resume:
         trainer.resume()

@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import os
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Collection, Iterable
 
 import torch
 
@@ -27,6 +28,8 @@ from synthcap.models.config import InputsConfig, StageConfig, stage_config_from_
 # and where the run writes.
 CONTINUABLE = ("optim.steps", "data.num_workers", "out_dir")
 CONTINUABLE_TABLES = ("log.",)
+# Data folders, compared relative to out_dir (a moved or respelt OUT holding its data is the same run).
+DATA_PATHS = ("data.train", "data.val", "data.solved_dir")
 INPUT_NAMES = tuple(f.name for f in dataclasses.fields(InputsConfig))
 
 
@@ -41,11 +44,16 @@ def weights_digest(state_dict: dict[str, torch.Tensor]) -> str:
     return h.hexdigest()[:16]
 
 
-def checkpoint_digest(path: str | Path) -> str:
-    """The weights digest of the checkpoint at ``path`` (recorded, or computed for checkpoints
-    written before digests were recorded)."""
-    state = torch.load(path, map_location="cpu", weights_only=False)
+def state_digest(state: dict[str, Any]) -> str:
+    """The weights digest of a loaded checkpoint (recorded, or computed for checkpoints written
+    before digests were recorded)."""
     return state.get("weights_digest") or weights_digest(state["model"])
+
+
+def checkpoint_digest(path: str | Path) -> str:
+    """The weights digest of the checkpoint at ``path`` (memory-mapped: tensors are read only
+    when the digest was not recorded)."""
+    return state_digest(torch.load(path, map_location="cpu", weights_only=False, mmap=True))
 
 
 def upstream_digests(inputs: Iterable[tuple[str, str]]) -> dict[str, str]:
@@ -63,9 +71,14 @@ def _flat(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def _continuable(key: str, upstream_recorded: bool) -> bool:
-    return (key in CONTINUABLE or key.startswith(CONTINUABLE_TABLES)
-            or (upstream_recorded and key.startswith("inputs.")))  # the digests say whether they changed
+def _relative(path: str, out_dir: str) -> str:
+    return os.path.relpath(os.path.realpath(path), os.path.realpath(out_dir)) if path else ""
+
+
+def _continuable(key: str, compared_inputs: Collection[str]) -> bool:
+    if key.startswith("inputs."):
+        return key[len("inputs."):] not in compared_inputs
+    return key in CONTINUABLE or key.startswith(CONTINUABLE_TABLES)
 
 
 def stored_config(state: dict[str, Any]) -> StageConfig:
@@ -80,15 +93,21 @@ def stored_config(state: dict[str, Any]) -> StageConfig:
 def changes_since(state: dict[str, Any], config: StageConfig, upstream: dict[str, str]) -> list[str]:
     """What differs between checkpoint ``state`` and a run of ``config`` on ``upstream``
     (:func:`upstream_digests`), as readable lines; empty when the run may continue it.
-    Checkpoints from before upstream digests were recorded compare ``[inputs]`` paths instead."""
+    Checkpoints from before upstream digests were recorded compare the paths of the ``[inputs]``
+    this run reads (the keys of ``upstream``) instead."""
     try:
         old = _flat(stored_config(state).to_dict())
     except ConfigError as exc:
         return [str(exc)]
     new = _flat(config.to_dict())
+    for flat, out_dir in ((old, old["out_dir"]), (new, new["out_dir"])):
+        for key in DATA_PATHS:
+            flat[key] = _relative(flat[key], out_dir)
     recorded = state.get("upstream")
+    # [inputs] paths: the digests say whether they changed; without them, the paths of the inputs read
+    compared_inputs = () if recorded is not None else tuple(upstream)
     changes = [f"{key} {old.get(key)!r} -> {new.get(key)!r}" for key in sorted(old.keys() | new.keys())
-               if old.get(key) != new.get(key) and not _continuable(key, recorded is not None)]
+               if old.get(key) != new.get(key) and not _continuable(key, compared_inputs)]
     for name in sorted((recorded or {}).keys() | (upstream.keys() if recorded is not None else set())):
         then, now = recorded.get(name), upstream.get(name)
         if then == now:
@@ -107,5 +126,5 @@ class StaleCheckpointError(ConfigError):
 
     def __init__(self, path: str | Path, changes: list[str]):
         self.path, self.changes = Path(path), changes
-        super().__init__(f"{path}: cannot resume this checkpoint: {'; '.join(changes)}. Start over with --fresh "
-                         "(or put the config back as it was)")
+        super().__init__(f"{path}: cannot resume this checkpoint: {'; '.join(changes)}. Start it over with --fresh "
+                         "(synthcap train --fresh-if-changed starts over only when needed), or undo the change")
