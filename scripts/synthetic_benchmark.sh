@@ -23,7 +23,7 @@
 # SYNTHCAP overrides the synthcap command (default .venv/bin/synthcap); TRAIN_THREADS the torch
 # threads of the training steps (default 1: on a shared 2-core machine OpenMP spinning costs more
 # than a second thread gains; 2 is faster on an idle one); TRAIN_JOBS the stages trained at once
-# (default 2, one per core; each stage's output goes to OUT/logs/train_<stage>.log).
+# (default 2, one per core; each stage's output is appended to OUT/logs/train_<stage>.log).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT="${1:-out/benchmark}"
@@ -66,7 +66,7 @@ train_stages() {  # train_stages STAGE...: train the stages, TRAIN_JOBS at a tim
     for stage in "$@"; do
         echo "== train_$stage: log $OUT/logs/train_$stage.log"
         step "train_$stage" env OMP_NUM_THREADS="$TRAIN_THREADS" \
-            "$SYNTHCAP" train "$CFG/$stage.toml" --root "$OUT" --skip-done --fresh-if-changed > "$OUT/logs/train_$stage.log" 2>&1 &
+            "$SYNTHCAP" train "$CFG/$stage.toml" --root "$OUT" --skip-done --fresh-if-changed >> "$OUT/logs/train_$stage.log" 2>&1 &
         pids+=($!)
         if (( ${#pids[@]} >= TRAIN_JOBS )); then
             wait -n -p finished "${pids[@]}"  # set -e: a failed stage stops the run
