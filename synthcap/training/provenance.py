@@ -108,14 +108,11 @@ def changes_since(state: dict[str, Any], config: StageConfig, upstream: dict[str
     compared_inputs = () if recorded is not None else tuple(upstream)
     changes = [f"{key} {old.get(key)!r} -> {new.get(key)!r}" for key in sorted(old.keys() | new.keys())
                if old.get(key) != new.get(key) and not _continuable(key, compared_inputs)]
-    for name in sorted((recorded or {}).keys() | (upstream.keys() if recorded is not None else set())):
+    for name in sorted(recorded.keys() | upstream.keys()) if recorded is not None else ():
         then, now = recorded.get(name), upstream.get(name)
-        if then == now:
-            continue
-        if name in INPUT_NAMES:
-            changes.append(f"upstream inputs.{name} is not the checkpoint it was trained on (weights {then} then, {now} now)")
-        else:
-            changes.append(f"{name}: {then} then, {now} now")
+        if then != now:
+            changes.append(f"upstream inputs.{name} is not the checkpoint it was trained on (weights {then} then, {now} now)"
+                           if name in INPUT_NAMES else f"{name}: {then} then, {now} now")
     if state.get("step", 0) > config.optim.steps:
         changes.append(f"it is at step {state['step']}, past optim.steps = {config.optim.steps}")
     return changes
