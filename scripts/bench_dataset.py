@@ -38,7 +38,7 @@ PVH_FRAMES = 8
 
 def make_folder(root: Path, takes: int, frames: int) -> None:
     from synthcap.data.hdf5_take import write_take
-    from synthcap.data.synthesis import TakeSpec, TakeSynthesizer
+    from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 
     for k in range(takes):
         spec = TakeSpec(name=f"bench_{k:02d}", motion=f"procedural:walk?seconds=4&seed={k}", seed=k, frames=(0, frames))

@@ -26,7 +26,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import gymnasium  # noqa: E402
 import numpy as np  # noqa: E402
 
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer  # noqa: E402
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer  # noqa: E402
 from synthcap.envs import ENV_ID, register_envs  # noqa: E402
 from synthcap.host import describe, load_line  # noqa: E402
 

@@ -1,6 +1,6 @@
 """Benchmark: end-to-end dataset generation vs rendering alone (and vs an earlier synthcap), in one run.
 
-End to end: ``synthcap.data.generate.generate`` with ``--workers`` processes making takes of
+End to end: ``synthcap.synth.generate.generate`` with ``--workers`` processes making takes of
 the ``--settings``:
 
 - ``benchmark`` (default): the synthetic benchmark's training set
@@ -14,7 +14,7 @@ the ``--settings``:
 Render only (the baseline): the same takes minus the writer, the IMUs, the vision and the
 PVH, in the same kind of pool (``spawn`` workers with the generator's initializer, one task
 per take): per take the worker imports the motion, builds the same scene
-(:func:`~synthcap.data.synthesis.build_take_scene`) and its own renderer, and renders
+(:func:`~synthcap.synth.synthesis.build_take_scene`) and its own renderer, and renders
 ``matte`` + ``labels`` of every frame, which it then drops.
 
 Reference (``--reference DIR``, a checkout of an earlier synthcap, e.g.
@@ -76,7 +76,7 @@ def render_take(spec_dict: dict[str, Any]) -> dict[str, float]:
     """Worker task of the baseline: build the take's scene and render its frames (dropped)."""
     import mujoco
 
-    from synthcap.data.synthesis import TakeSpec, build_take_scene
+    from synthcap.synth.synthesis import TakeSpec, build_take_scene
     from synthcap.render.renderer import MultiViewRenderer, RenderConfig
 
     spec = TakeSpec.from_dict(spec_dict)
@@ -94,7 +94,7 @@ def render_take(spec_dict: dict[str, Any]) -> dict[str, float]:
 
 
 def run_render_only(specs: list, workers: int) -> dict[str, float]:
-    from synthcap.data.generate import _init_worker
+    from synthcap.synth.generate import _init_worker
 
     start, cpu0 = time.perf_counter(), _children_cpu()
     with ProcessPoolExecutor(min(workers, len(specs)), mp_context=mp.get_context("spawn"), initializer=_init_worker,
@@ -107,8 +107,8 @@ def run_render_only(specs: list, workers: int) -> dict[str, float]:
 
 def run_end_to_end(data: dict[str, Any], workers: int, out: Path) -> dict[str, float]:
     """The generator over config ``data`` into ``out`` (works with every synthcap version)."""
-    from synthcap.data.generate import generate
-    from synthcap.data.generate_config import config_from_dict
+    from synthcap.synth.generate import generate
+    from synthcap.synth.generate_config import config_from_dict
 
     cpu0 = _children_cpu()
     start = time.perf_counter()
@@ -133,9 +133,9 @@ def profile_take(data: dict[str, Any], top: int) -> None:
     import cProfile
     import pstats
 
-    from synthcap.data.generate_config import config_from_dict, plan_takes
+    from synthcap.synth.generate_config import config_from_dict, plan_takes
     from synthcap.data.hdf5_take import write_take
-    from synthcap.data.synthesis import TakeSynthesizer
+    from synthcap.synth.synthesis import TakeSynthesizer
 
     spec = plan_takes(config_from_dict(data, "<bench>"))[0]
     with tempfile.TemporaryDirectory() as tmp:
@@ -191,7 +191,7 @@ def main() -> None:
         args.worker.write_text(json.dumps(job))
         return
 
-    from synthcap.data.generate_config import config_from_dict, plan_takes
+    from synthcap.synth.generate_config import config_from_dict, plan_takes
     from synthcap.host import describe, load_line
 
     # Beside a reference, both make the reference's benchmark takes: the same work, whatever keys were added since.

@@ -56,7 +56,7 @@ SETTINGS = {
 def render_take(folder: Path, setting: str, frames: int) -> Path:
     """A take of ``frames`` frames in one of the SETTINGS, written to ``folder``."""
     from synthcap.data.hdf5_take import write_take
-    from synthcap.data.synthesis import TakeSpec, TakeSynthesizer
+    from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 
     keys = dict(SETTINGS[setting])
     spec = TakeSpec(setting, keys.pop("motion"), seed=5, rig="totalcapture", width=480, height_px=270, frames=(0, frames),

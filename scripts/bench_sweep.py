@@ -61,7 +61,7 @@ GOAL = 0.10
 
 
 def _synthcap() -> list[str]:
-    return [sys.executable, "-m", "synthcap.cli"]
+    return [sys.executable, "-m", "synthcap"]
 
 
 def _toml(path: Path, table: dict, comment: str) -> Path:

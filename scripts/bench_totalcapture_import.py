@@ -28,10 +28,10 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from synthcap.cameras import format_calibration, read_calibration  # noqa: E402
-from synthcap.data.export_totalcapture import export_totalcapture  # noqa: E402
+from synthcap.datasets.totalcapture.export import export_totalcapture  # noqa: E402
 from synthcap.data.hdf5_take import write_take  # noqa: E402
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer  # noqa: E402
-from synthcap.data.totalcapture import TotalCaptureOptions, import_totalcapture  # noqa: E402
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer  # noqa: E402
+from synthcap.datasets.totalcapture import TotalCaptureOptions, import_totalcapture  # noqa: E402
 from synthcap.host import describe, load_line  # noqa: E402
 
 FULL = (1920, 1080)

@@ -30,7 +30,7 @@ from synthcap.host import describe, load_line
 
 def _generate(folder: Path, frames: int) -> Path:
     from synthcap.data.hdf5_take import write_take
-    from synthcap.data.synthesis import TakeSpec, TakeSynthesizer
+    from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 
     path = folder / "bench.h5"
     spec = TakeSpec("bench", "procedural:walk?seconds=4", seed=1, rig="totalcapture", width=192, height_px=108,

@@ -72,7 +72,7 @@ def stage_config(path: Path, seed: int, tiny: bool) -> str:
 
 def write_configs(out: Path, seed: int, tiny: bool = False) -> list[Path]:
     """Write every benchmark config for ``seed`` into ``out`` (checked by the loaders)."""
-    from synthcap.data.generate_config import load_config
+    from synthcap.synth.generate_config import load_config
     from synthcap.models.config import load_stage_config
 
     if seed < 0:

@@ -36,7 +36,7 @@ LEGS = {"hip": ("RightUpLeg", "LeftUpLeg"), "knee": ("RightLeg", "LeftLeg"), "an
 
 def _takes(folder: Path | None, seconds: float, tmp: Path) -> list[Path]:
     from synthcap.data.hdf5_take import take_paths, write_take
-    from synthcap.data.synthesis import TakeSpec, TakeSynthesizer
+    from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 
     if folder is not None:
         return list(take_paths(folder))

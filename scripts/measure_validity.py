@@ -41,10 +41,10 @@ import torch  # noqa: E402
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from synthcap.data.generate_config import load_config, plan_takes  # noqa: E402
+from synthcap.synth.generate_config import load_config, plan_takes  # noqa: E402
 from synthcap.data.hdf5_take import read_take, take_paths, write_take  # noqa: E402
 from synthcap.data.sample import joint_indices, select_joints  # noqa: E402
-from synthcap.data.synthesis import TakeSynthesizer  # noqa: E402
+from synthcap.synth.synthesis import TakeSynthesizer  # noqa: E402
 from synthcap.eval.evaluate import trusted_frames  # noqa: E402
 from synthcap.eval.metrics import joint_errors  # noqa: E402
 from synthcap.imu.config import DropoutConfig  # noqa: E402

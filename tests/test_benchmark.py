@@ -14,7 +14,7 @@ import torch
 
 from synthcap.baselines.tri_cpm import TriCpmConfig, tri_cpm_predictions, tri_cpm_stream
 from synthcap.data.hdf5_take import open_take, write_take
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.models.config import stage_config_from_dict
 from synthcap.motion.joint_sets import TC17
@@ -204,7 +204,7 @@ def test_the_paper_chain_is_the_papers_and_reads_what_its_recipe_makes():
     """training/paper as printed: solved IMU into the IMU LSTM, the plain dense fusion layer,
     Table 1 without normalisation, LSTMs emitting the joints; its data folders, solve and
     checkpoints are the ones scripts/paper_recipe.sh makes; deviations only in named configs."""
-    from synthcap.data.generate_config import load_config, plan_takes
+    from synthcap.synth.generate_config import load_config, plan_takes
     from synthcap.models.config import load_stage_config
 
     repo = Path(__file__).resolve().parents[1]
@@ -246,7 +246,7 @@ def _script(name: str):
 
 
 def test_benchmark_configs_of_a_seed_shift_every_seed(tmp_path, monkeypatch):
-    from synthcap.data.generate_config import load_config, plan_takes
+    from synthcap.synth.generate_config import load_config, plan_takes
     from synthcap.models.config import load_stage_config
 
     monkeypatch.chdir(Path(__file__).resolve().parents[1])

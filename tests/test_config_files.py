@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from synthcap.assets import read_config_file, read_toml
-from synthcap.data.generate_config import load_config
+from synthcap.synth.generate_config import load_config
 from synthcap.errors import ConfigError
 from synthcap.models.config import load_stage_config
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from synthcap.cameras import load_rig
-from synthcap.data.synthesis import tc21_positions
+from synthcap.synth.synthesis import tc21_positions
 from synthcap.errors import ConfigError
 from synthcap.motion.joint_sets import TC17, TC21
 from synthcap.motion.procedural import default_motion
@@ -292,7 +292,8 @@ def test_a_stored_take_reproduces_the_synthesizers_realistic_detections(tmp_path
     (labels occlusion, the take's detector track and props)."""
     from synthcap.baselines.tri_cpm import TriCpmConfig, take_detections, tri_cpm_predictions
     from synthcap.data.hdf5_take import open_take, write_take
-    from synthcap.data.synthesis import TakeSpec, TakeSynthesizer, frame_rng
+    from synthcap.random_streams import frame_rng
+    from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
     from synthcap.vision.semantic import semantic_channels_from_detections
 
     spec = TakeSpec("r", "procedural:walk?seconds=3", seed=7, rig="totalcapture", width=120, height_px=68,

@@ -15,7 +15,7 @@ from gymnasium.error import ResetNeeded  # noqa: E402
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 from synthcap.data.sample import select_joints  # noqa: E402
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer  # noqa: E402
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer  # noqa: E402
 from synthcap.envs import ENTRY_POINT, ENV_ID, MAX_EPISODE_STEPS, register_envs  # noqa: E402
 from synthcap.envs.mocap_replay import (  # noqa: E402
     ESTIMATE_COLOUR,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from synthcap.data.sample import joint_indices
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 from synthcap.errors import InputFormatError
 from synthcap.eval.plots import GT_COLOUR, joint_set_bones, method_colour, overlay_skeletons, plot_per_frame_errors, save_rgb_png
 from synthcap.motion.joint_sets import TC16, TC17

@@ -10,7 +10,7 @@ import pytest
 
 from synthcap.data.hdf5_take import read_take, write_take
 from synthcap.data.sample import select_joints
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 from synthcap.errors import InputFormatError
 from synthcap.eval.cli_evaluate import add_evaluate_parser
 

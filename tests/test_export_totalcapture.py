@@ -13,14 +13,14 @@ from synthcap import rotations
 from synthcap.imu.calibration import bone_orientations
 from synthcap.motion.joint_sets import IMU_NAMES, IMU_SEGMENTS, TC21
 from synthcap.cameras import read_calibration
-from synthcap.data.export_totalcapture import (
+from synthcap.datasets.totalcapture.export import (
     MANIFEST,
     add_export_parser,
     export_totalcapture,
     sequence_names,
 )
 from synthcap.data.hdf5_take import read_take, write_take
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.imu import formats
 from synthcap.motion.totalcapture_gt import (

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 import torch
 
-from synthcap.data.export_totalcapture import export_totalcapture
+from synthcap.datasets.totalcapture.export import export_totalcapture
 from synthcap.data.hdf5_take import write_take
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer
-from synthcap.data.totalcapture.options import TotalCaptureOptions
-from synthcap.data.totalcapture.protocol import Protocol, import_split, select_fraction
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
+from synthcap.datasets.totalcapture.options import TotalCaptureOptions
+from synthcap.datasets.totalcapture.protocol import Protocol, import_split, select_fraction
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.models.config import stage_config_from_dict
 from synthcap.training import checkpoint_path, run_stage

@@ -23,7 +23,7 @@ from hypothesis import strategies as st  # noqa: E402
 from synthcap import rotations  # noqa: E402
 from synthcap.cameras.calibration_file import format_calibration, read_calibration  # noqa: E402
 from synthcap.cameras.model import Camera  # noqa: E402
-from synthcap.data.generate_config import RANGES, config_from_dict, load_config  # noqa: E402
+from synthcap.synth.generate_config import RANGES, config_from_dict, load_config  # noqa: E402
 from synthcap.data.hdf5_take import read_take, write_take  # noqa: E402
 from synthcap.errors import ConfigError  # noqa: E402
 from synthcap.imu.formats import SensorFile, read_calibration_file, read_sensors, write_sensors  # noqa: E402

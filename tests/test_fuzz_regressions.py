@@ -19,7 +19,7 @@ from fuzz.seeds import ASF, _amc, write_seeds  # noqa: E402
 
 from synthcap.cameras.calibration_file import read_calibration  # noqa: E402
 from synthcap.cli import main  # noqa: E402
-from synthcap.data.generate_config import config_from_dict, load_config  # noqa: E402
+from synthcap.synth.generate_config import config_from_dict, load_config  # noqa: E402
 from synthcap.data.hdf5_take import TakeFileError, open_take, read_take  # noqa: E402
 from synthcap.errors import CalibrationFormatError, ConfigError, MotionFormatError, SensorFormatError  # noqa: E402
 from synthcap.imu.formats import read_calibration_file, read_sensors  # noqa: E402

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from synthcap.data.generate import add_generate_parser, generate
-from synthcap.data.generate_config import config_from_dict, load_config, plan_takes, shard_takes
+from synthcap.synth.generate import add_generate_parser, generate
+from synthcap.synth.generate_config import config_from_dict, load_config, plan_takes, shard_takes
 from synthcap.data.hdf5_take import PARTIAL_SUFFIX, TakeFileError, is_complete, open_take, read_take
 from synthcap.errors import ConfigError, SynthcapError
 
@@ -144,7 +144,7 @@ def test_killed_worker_stops_the_run_clearly_and_a_rerun_resumes(tmp_path):
     cfg = _config(tmp_path, [{"source": "procedural:walk?seconds=3"}], per_motion=3, frames=(0, 40))
     out = tmp_path / "out"
     env = {**os.environ, "MUJOCO_GL": "egl"}
-    proc = subprocess.Popen([sys.executable, "-m", "synthcap.data.generate", "generate", str(cfg), "--workers", "1",
+    proc = subprocess.Popen([sys.executable, "-m", "synthcap", "generate", str(cfg), "--workers", "1",
                              "--no-progress"], env=env, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline and proc.poll() is None and not list(out.glob(f"*{PARTIAL_SUFFIX}")):
@@ -178,7 +178,7 @@ def test_resume_after_the_generator_is_killed_mid_take(tmp_path):
     cfg = _config(tmp_path, [{"source": "procedural:walk?seconds=3"}], per_motion=3, frames=(0, 30))
     out = tmp_path / "out"
     env = {**os.environ, "MUJOCO_GL": "egl"}
-    proc = subprocess.Popen([sys.executable, "-m", "synthcap.data.generate", "generate", str(cfg), "--workers", "1",
+    proc = subprocess.Popen([sys.executable, "-m", "synthcap", "generate", str(cfg), "--workers", "1",
                              "--no-progress"], env=env, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 180  # a loaded 2-core host takes a minute to spawn and start a take
     partials: list[Path] = []

@@ -12,10 +12,10 @@ import h5py
 import numpy as np
 import pytest
 
-from synthcap.data.generate import generate
-from synthcap.data.generate_config import OutputConfig, config_from_dict, load_config
+from synthcap.synth.generate import generate
+from synthcap.synth.generate_config import OutputConfig, config_from_dict, load_config
 from synthcap.data.hdf5_take import open_take, read_pvh, read_take, stored_grid, take_spec_of
-from synthcap.data.synthesis import TakeSpec
+from synthcap.synth.synthesis import TakeSpec
 from synthcap.envs.mocap_replay import MocapReplayEnv
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.eval.evaluate import load_predictions

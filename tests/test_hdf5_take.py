@@ -13,7 +13,7 @@ import pytest
 
 from synthcap.data.hdf5_take import (TakeFileError, TakeWriter, is_complete, open_take, partial_path, quantise,
                                      read_take, write_take)
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "dataset.md"
 SPEC = TakeSpec("s", "procedural:walk?seconds=3", seed=4, rig="human36m", width=96, height_px=80, frames=(0, 6),

@@ -10,7 +10,7 @@ import pytest
 
 from synthcap.data.hdf5_take import TakeFileError, write_take
 from synthcap.data.inspect_take import add_inspect_parser, schema_lines
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 
 
 @pytest.fixture(scope="module")

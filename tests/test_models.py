@@ -238,7 +238,7 @@ def test_unresolved_sizes_are_refused():
 def test_shipped_stage_configs_load():
     from pathlib import Path
 
-    from synthcap.data.generate_config import load_config
+    from synthcap.synth.generate_config import load_config
     from synthcap.models.config import STAGES, load_stage_config
 
     root = Path(__file__).resolve().parents[1] / "training"

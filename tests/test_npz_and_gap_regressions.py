@@ -21,8 +21,8 @@ from fuzz.seeds import write_seeds  # noqa: E402
 from fuzz.targets import TARGETS, run_trial  # noqa: E402
 
 from synthcap.cli import main  # noqa: E402
-from synthcap.data.totalcapture import reader  # noqa: E402
-from synthcap.data.totalcapture.detections import load_detections  # noqa: E402
+from synthcap.datasets.totalcapture import reader  # noqa: E402
+from synthcap.datasets.totalcapture.detections import load_detections  # noqa: E402
 from synthcap.errors import InputFormatError, SensorFormatError  # noqa: E402
 from synthcap.imu.formats import SensorFile, read_sensors, write_sensors  # noqa: E402
 from synthcap.motion.joint_sets import IMU_NAMES  # noqa: E402

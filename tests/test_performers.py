@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from synthcap.data.synthesis import MEASURED_HEIGHT_SD, TakeSpec, load_take_motion, performer_record
+from synthcap.synth.synthesis import MEASURED_HEIGHT_SD, TakeSpec, load_take_motion, performer_record
 from synthcap.errors import ConfigError
 from synthcap.motion.joint_sets import find_name_table
 from synthcap.motion.procedural.anthropometry import (
@@ -85,7 +85,7 @@ def test_sampled_proportions_and_statures_have_their_spread():
     assert len({tuple(d) for d in draws}) == 400
     with pytest.raises(ConfigError, match="proportion sd"):
         sample_segment_scales(np.random.default_rng(0), 0.5)
-    from synthcap.data.generate_config import GenerateConfig, config_from_dict, plan_takes
+    from synthcap.synth.generate_config import GenerateConfig, config_from_dict, plan_takes
 
     config = config_from_dict({"motions": [{"source": "procedural:walk?seconds=3"}], "takes": {"per_motion": 600},
                                "body": {"shapes": ["male"], "height_sd": 0.038, "proportion_sd": 0.03}})
@@ -98,7 +98,7 @@ def test_sampled_proportions_and_statures_have_their_spread():
 
 @needs_clips
 def test_the_benchmarks_test_performers_are_not_the_training_ones(monkeypatch):
-    from synthcap.data.generate_config import load_config, plan_takes
+    from synthcap.synth.generate_config import load_config, plan_takes
 
     monkeypatch.chdir(ROOT)  # the configs' clip paths are relative to the repository root
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from synthcap.data.synthesis import TakeSpec, capture_area, load_take_motion
+from synthcap.synth.synthesis import TakeSpec, capture_area, load_take_motion
 from synthcap.errors import ConfigError
 from synthcap.motion.placement import fit_path, placed_motion
 

@@ -16,7 +16,7 @@ import torch
 
 from synthcap.data.hdf5_take import open_take, read_pvh, read_take, write_take
 from synthcap.data.sample import select_joints
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.eval.evaluate import load_predictions
 from synthcap.models.config import stage_config_from_dict

@@ -205,7 +205,7 @@ def test_a_killed_sweep_resumes_where_it_stopped(swept, base, local_ray, tmp_pat
     out = tmp_path / "out"
     shutil.copytree(swept["out"] / "data", out / "data")  # the takes are made: this test is about the cells
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
-    proc = subprocess.Popen([sys.executable, "-m", "synthcap.cli", "sweep", str(spec_file), "--out", str(out),
+    proc = subprocess.Popen([sys.executable, "-m", "synthcap", "sweep", str(spec_file), "--out", str(out),
                              "--processes", "--cpus", "1", "--no-progress"], cwd=REPO, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
@@ -233,7 +233,7 @@ def _toml(table: dict) -> str:
 
 # ---------------------------------------------------------------------------- generate --ray
 def test_generate_with_ray_shards(local_ray, base, tmp_path):
-    from synthcap.data.generate_config import load_config, plan_takes
+    from synthcap.synth.generate_config import load_config, plan_takes
     from synthcap.data.hdf5_take import is_complete, take_spec_of
     from synthcap.sweep.shards import generate_with_engine
 
@@ -283,7 +283,7 @@ def test_example_specs_plan(path, tmp_path, monkeypatch):
     cells = plan(spec, tmp_path)
     assert len(cells) == len(spec.seeds) * int(np.prod([len(a.values) for a in spec.axes]))
     for cell in cells:
-        from synthcap.data.generate_config import config_from_dict
+        from synthcap.synth.generate_config import config_from_dict
 
         config_from_dict(cell.test.table, "cell test config")  # every derived config is valid
 
@@ -298,7 +298,7 @@ def test_toml_writer_round_trips_through_tomllib():
 
 
 def test_camera_counts_pick_totalcapture_odd_cameras():
-    from synthcap.data.totalcapture.protocol import CAMERA_SUBSETS
+    from synthcap.datasets.totalcapture.protocol import CAMERA_SUBSETS
     from synthcap.sweep.axes import camera_subset
 
     assert tuple(k + 1 for k in camera_subset(4, 8)) == tuple(CAMERA_SUBSETS["odd"])

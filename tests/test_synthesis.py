@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 from synthcap.errors import ConfigError, MotionFormatError
 from synthcap.motion.joint_sets import TC17, TC21
 
@@ -62,7 +62,7 @@ def test_streamed_samples_equal_the_fresh_ones_and_recycle_the_semantic_buffer(s
 def test_sparse_depth_readback_gives_the_full_depth_images_detections(synth):
     """sample() reads the depth at the joints' patches only; render() returns the full depth
     image: the detector's occlusion test, so the semantic channels, come out the same."""
-    from synthcap.data.synthesis import frame_rng
+    from synthcap.random_streams import frame_rng
     from synthcap.vision.detector2d import detector_preset, simulate_detections
     from synthcap.vision.semantic import semantic_channels_from_detections
 
@@ -93,7 +93,7 @@ def test_projected_hips_lie_on_the_matte_and_the_semantic_torso(synth):
 
 
 def test_joints_follow_the_frame_range(synth):
-    from synthcap.data.synthesis import tc21_positions
+    from synthcap.synth.synthesis import tc21_positions
     from synthcap.motion.sources import load_motion
 
     full = tc21_positions(load_motion(SPEC.motion))[10:30]

@@ -12,7 +12,7 @@ import pytest
 from synthcap import rotations
 from synthcap.data.hdf5_take import read_take, write_take
 from synthcap.data.sample import Take, select_joints
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer, load_take_motion
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer, load_take_motion
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.imu.readings import ImuCalibration
 from synthcap.motion.joint_sets import IMU_NAMES, TC21, TC21_PARENTS

@@ -13,7 +13,7 @@ from torch.utils.data import DataLoader
 
 from synthcap.data.hdf5_take import read_take, write_take
 from synthcap.data.sample import select_joints
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 from synthcap.data.torch_dataset import FrameDataset, WindowDataset, batch_loader, take_paths
 from synthcap.errors import ConfigError, InputFormatError
 
@@ -52,7 +52,7 @@ def test_folder_lists_complete_takes_only(folder):
 
 
 def test_folder_index_is_used(folder, tmp_path):
-    from synthcap.data.generate import write_index
+    from synthcap.synth.generate import write_index
 
     for name in ("a_walk.h5", "b_random.h5"):
         (tmp_path / name).symlink_to(folder / name)

@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 
 from synthcap.cameras.model import CameraArray
-from synthcap.data.export_totalcapture import export_totalcapture, tc21_orientations
+from synthcap.datasets.totalcapture.export import export_totalcapture, tc21_orientations
 from synthcap.data.hdf5_take import open_take, read_pvh, read_take, write_take
 from synthcap.data.sample import select_joints
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer, tc21_positions
-from synthcap.data.totalcapture.cache import import_totalcapture
-from synthcap.data.totalcapture.options import TotalCaptureOptions
-from synthcap.data.totalcapture.reader import read_cameras
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer, tc21_positions
+from synthcap.datasets.totalcapture.cache import import_totalcapture
+from synthcap.datasets.totalcapture.options import TotalCaptureOptions
+from synthcap.datasets.totalcapture.reader import read_cameras
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.eval.cli_evaluate import add_evaluate_parser
 from synthcap.eval.evaluate import EvalConfig, Evaluation, evaluate_take

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from synthcap.data.totalcapture.options import TotalCaptureOptions
-from synthcap.data.totalcapture.protocol import (
+from synthcap.datasets.totalcapture.options import TotalCaptureOptions
+from synthcap.datasets.totalcapture.protocol import (
     TEST,
     TRAIN,
     Protocol,

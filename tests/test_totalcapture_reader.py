@@ -17,19 +17,19 @@ import pytest
 from synthcap import rotations
 from synthcap.cameras import read_calibration
 from synthcap.cameras.model import Camera, CameraArray, look_at_extrinsics
-from synthcap.data.export_totalcapture import calibration_text, export_totalcapture
+from synthcap.datasets.totalcapture.export import calibration_text, export_totalcapture
 from synthcap.data.hdf5_take import IMU_FIELDS, read_pvh, read_take, write_take
 from synthcap.data.sample import Take
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer
-from synthcap.data.totalcapture import (
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
+from synthcap.datasets.totalcapture import (
     TotalCaptureOptions,
     discover,
     import_totalcapture,
     parse_sequence,
     read_sequence,
 )
-from synthcap.data.totalcapture.cli import add_import_parser
-from synthcap.data.totalcapture.video import VideoStream, estimate_clean_plate, matte_image
+from synthcap.datasets.totalcapture.cli import add_import_parser
+from synthcap.datasets.totalcapture.video import VideoStream, estimate_clean_plate, matte_image
 from synthcap.errors import CalibrationFormatError, ConfigError, InputFormatError, MotionFormatError, SensorFormatError
 from synthcap.imu.calibration import bone_orientations
 from synthcap.imu.formats import SensorFile, write_calibration, write_sensors

@@ -18,7 +18,7 @@ from synthcap import rotations
 from synthcap.cli import main
 from synthcap.data.hdf5_take import read_take
 from synthcap.data.sample import select_joints
-from synthcap.data.totalcapture import TotalCaptureOptions, discover, import_totalcapture, read_sequence
+from synthcap.datasets.totalcapture import TotalCaptureOptions, discover, import_totalcapture, read_sequence
 from synthcap.errors import ConfigError, SensorFormatError
 from synthcap.imu import formats
 from synthcap.imu.calibration import bone_orientations, calibrate_from_motion, calibration_residuals
@@ -320,7 +320,7 @@ def test_a_prior_fitted_on_real_convention_takes_holds_on_another_rig(real, impo
     on the procedural rig (pose vectors relative to each rig's T-pose), and it improves the
     solve of a synthetic take of that rig."""
     from synthcap.data.hdf5_take import write_take
-    from synthcap.data.synthesis import TakeSpec, TakeSynthesizer
+    from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
     from synthcap.motion.procedural import default_motion
     from synthcap.solve.take_solve import fit_take_prior
 

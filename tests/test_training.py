@@ -18,7 +18,7 @@ import torch
 import torch.nn.functional as F
 
 from synthcap.data.hdf5_take import read_pvh, write_take
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.models.augment import rotate_joints, rotate_volume, vertical_rotations
 from synthcap.models.config import stage_config_from_dict
@@ -278,7 +278,7 @@ def test_ddp_two_gloo_processes_match_one_process_with_the_combined_batch(take, 
 
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
     cmd = [sys.executable, "-m", "torch.distributed.run", "--nnodes", "1", "--nproc_per_node", "2",
-           "--master_port", str(_free_port()), "-m", "synthcap.training.cli_train", str(toml(1, "ddp")), "--device", "cpu"]
+           "--master_port", str(_free_port()), "-m", "synthcap", "train", str(toml(1, "ddp")), "--device", "cpu"]
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-3000:]
     ddp = torch.load(checkpoint_path(tmp_path / "ddp"), weights_only=False)

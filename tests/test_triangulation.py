@@ -11,7 +11,8 @@ from synthcap.baselines import PLAIN_DLT, TriangulationConfig, Triangulator, ave
 from synthcap.baselines.triangulation import strongest_peaks
 from synthcap.cameras import load_rig
 from synthcap.data.sample import joint_indices, select_joints
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer, frame_rng, tc21_positions
+from synthcap.random_streams import frame_rng
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer, tc21_positions
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.eval.metrics import mpjpe
 from synthcap.motion.joint_sets import TC17

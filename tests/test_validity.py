@@ -20,7 +20,7 @@ import pytest  # noqa: E402
 from synthcap.cli import main as synthcap_main  # noqa: E402
 from synthcap.data.hdf5_take import read_take, write_take  # noqa: E402
 from synthcap.data.sample import Take, joint_indices  # noqa: E402
-from synthcap.data.synthesis import TakeSpec, TakeSynthesizer  # noqa: E402
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer  # noqa: E402
 from synthcap.envs.mocap_replay import MocapReplayEnv  # noqa: E402
 from synthcap.eval.evaluate import EvalConfig, evaluate_folder, load_trusted_predictions  # noqa: E402
 from synthcap.imu.config import DropoutConfig  # noqa: E402

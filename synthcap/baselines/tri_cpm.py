@@ -5,7 +5,7 @@ Take files do not store detections, so they are *re-simulated* from each take's
 ground-truth joints: :func:`~synthcap.vision.detector2d.simulate_detections` with the
 detector preset (default: the take's own ``spec.detector``; ``openpose_like`` when it had
 none) and, per frame, the Generator ``frame_rng(seed, "detector", t)`` of
-:mod:`synthcap.data.synthesis` (seed: the take's, unless given); a preset with errors that
+:mod:`synthcap.synth.synthesis` (seed: the take's, unless given); a preset with errors that
 persist over frames also gets the take's :class:`~synthcap.vision.detector_track.DetectorTrack`,
 drawn as the synthesizer draws it (``take_rng(seed, "detector_track")``, the take's props
 from ``attrs["props"]``). When the take stores part labels, occlusion is decided from them
@@ -29,6 +29,7 @@ from typing import Iterator
 
 import numpy as np
 
+from synthcap.random_streams import frame_rng, take_rng
 from synthcap.baselines.triangulation import TriangulationConfig, Triangulator, strongest_peaks
 from synthcap.data.sample import Take, joint_indices
 from synthcap.errors import InputFormatError
@@ -71,8 +72,6 @@ def take_detections(take: Take, config: TriCpmConfig) -> Iterator[Detections2D]:
     """The re-simulated 2D detections of every frame of ``take`` (the joints of
     ``config.joint_set`` that the detector has; see the module docstring); joints missing
     from the ground truth are never detected."""
-    from synthcap.data.synthesis import frame_rng
-
     detector, seed, segments = _detector_setup(take, config)
     names = JOINT_SETS[config.joint_set]
     gt = np.asarray(take.joints)[:, joint_indices(config.joint_set)]
@@ -96,8 +95,6 @@ def _take_track(take: Take, detector, seed: int, gt: np.ndarray, names: tuple[st
     """The take's detector track (None for a preset without persistent errors)."""
     if not detector.temporal:
         return None
-    from synthcap.data.synthesis import take_rng
-
     props = np.asarray(take.info.attrs.get("props") or np.zeros((0, 3)), np.float64).reshape(-1, 3)
     return simulate_track(detector, gt, names, take.info.cameras, take_rng(seed, "detector_track"),
                           float(take.info.fps), props)

@@ -227,7 +227,7 @@ def _shapes_of(sample: Sample) -> dict[str, tuple[int, ...]]:
 
 
 def write_take(path: str | Path, take, progress=None) -> Path:
-    """Write a :class:`Take` or a :class:`~synthcap.data.synthesis.TakeSynthesizer` to ``path`` atomically.
+    """Write a :class:`Take` or a :class:`~synthcap.synth.synthesis.TakeSynthesizer` to ``path`` atomically.
 
     ``progress``: optional callable called with the number of frames just written (1 per frame).
     """
@@ -524,7 +524,7 @@ def take_paths(source: str | Path | Sequence[str | Path]) -> list[Path]:
 
 
 def _folder_takes(folder: Path) -> list[Path]:
-    from synthcap.data.generate import INDEX_FILE  # deferred: generate imports this module
+    from synthcap.synth.generate import INDEX_FILE  # deferred: generate imports this module
 
     if (folder / INDEX_FILE).is_file():
         return _index_takes(folder / INDEX_FILE)

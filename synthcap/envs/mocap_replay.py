@@ -1,6 +1,6 @@
 """``synthcap/MocapReplay-v0``: pose estimation as a Gymnasium environment.
 
-Each episode is one synthetic take (:class:`~synthcap.data.synthesis.TakeSynthesizer`, the
+Each episode is one synthetic take (:class:`~synthcap.synth.synthesis.TakeSynthesizer`, the
 same code path as the dataset generator): a humanoid replays a motion in front of a camera
 rig, wearing 13 simulated IMUs. Every step shows one frame; the action is the agent's
 estimate of that frame's pose, scored against the ground truth. An estimator is evaluated
@@ -53,7 +53,7 @@ their message, so an ``AsyncVectorEnv`` re-raises them in the parent as they are
 (tuple of :class:`~synthcap.cameras.model.Camera` at the observation's resolution),
 ``imu_calibration`` (``{"ref": (S, 4), "bone": (S, 4)}`` wxyz R_iw and R_ib, see
 :class:`~synthcap.imu.readings.ImuCalibration`) and ``take`` (the
-:class:`~synthcap.data.synthesis.TakeSpec` as a dict: the episode can be regenerated);
+:class:`~synthcap.synth.synthesis.TakeSpec` as a dict: the episode can be regenerated);
 step adds ``scored_frame`` and ``mpjpe`` (metres). Where the observation does not support
 a pose (:mod:`synthcap.validity`), for the observed frame: ``imu_joints_valid`` ``(17,)``
 bool, the ``tc17`` joints all of whose driving sensors (:mod:`synthcap.solve.validity`)
@@ -94,7 +94,7 @@ from gymnasium.error import ResetNeeded  # noqa: E402
 from synthcap.cameras.model import Camera  # noqa: E402
 from synthcap.cameras.rigs import read_rig  # noqa: E402
 from synthcap.data.sample import ROOT_JOINT, Sample, joint_indices  # noqa: E402
-from synthcap.data.synthesis import RANDOM_RIG, TakeSpec, TakeSynthesizer  # noqa: E402
+from synthcap.synth.synthesis import RANDOM_RIG, TakeSpec, TakeSynthesizer  # noqa: E402
 from synthcap.errors import ConfigError, InputFormatError  # noqa: E402
 from synthcap.motion.joint_sets import IMU_NAMES, TC17, TC21, TC21_PARENTS  # noqa: E402
 from synthcap.motion.procedural.query import MAX_SEED, is_procedural, parse_procedural  # noqa: E402

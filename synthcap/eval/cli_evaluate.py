@@ -84,8 +84,8 @@ def _csv(text: str) -> tuple[str, ...]:
 
 
 def run_totalcapture(args: argparse.Namespace) -> int:
-    from synthcap.data.totalcapture.options import TotalCaptureOptions
-    from synthcap.data.totalcapture.protocol import Protocol, parse_cameras
+    from synthcap.datasets.totalcapture.options import TotalCaptureOptions
+    from synthcap.datasets.totalcapture.protocol import Protocol, parse_cameras
     from synthcap.eval.totalcapture_eval import TotalCaptureEvalConfig, evaluate_totalcapture
 
     if args.takes is not None or args.predictions or args.unseen_subjects:

@@ -1,9 +1,9 @@
 """Evaluate a trained model on real TotalCapture with the paper's protocol (Tables 5 / 6).
 
-1. :func:`~synthcap.data.totalcapture.layout.discover` the dataset under ``root`` and pick the
-   test split's sequences it has (:mod:`synthcap.data.totalcapture.protocol`: walking2,
+1. :func:`~synthcap.datasets.totalcapture.layout.discover` the dataset under ``root`` and pick the
+   test split's sequences it has (:mod:`synthcap.datasets.totalcapture.protocol`: walking2,
    freestyle3, acting3 on S1-S5; S1-S3 seen, S4-S5 unseen), restricted to ``subjects``;
-2. import them into the cache (:func:`~synthcap.data.totalcapture.cache.import_totalcapture`:
+2. import them into the cache (:func:`~synthcap.datasets.totalcapture.cache.import_totalcapture`:
    decoded mattes, IMU, ground truth and PVHs in take files, reused on a rerun) with the
    protocol's cameras and frame step;
 3. predict every row the checkpoint gives (:class:`synthcap.predict.pipeline.PosePipeline`,
@@ -34,8 +34,8 @@ from typing import Callable
 import numpy as np
 
 from synthcap.baselines.triangulation import TriangulationConfig
-from synthcap.data.totalcapture.options import TotalCaptureOptions
-from synthcap.data.totalcapture.protocol import UNSEEN_SUBJECTS, Protocol, import_split
+from synthcap.datasets.totalcapture.options import TotalCaptureOptions
+from synthcap.datasets.totalcapture.protocol import UNSEEN_SUBJECTS, Protocol, import_split
 from synthcap.errors import ConfigError
 from synthcap.eval.evaluate import TRI_CPM, EvalConfig, Evaluation, evaluate_take, write_tables
 from synthcap.motion.joint_sets import JOINT_SETS
@@ -126,7 +126,7 @@ def imported_detections(take) -> list | None:
     ["detections"]``) at the video frames of its alignment, scaled to its cameras as the
     reader did for the semantic channel."""
     from synthcap.cameras import read_calibration
-    from synthcap.data.totalcapture.detections import load_detections
+    from synthcap.datasets.totalcapture.detections import load_detections
 
     attrs = take.info.attrs
     source = (attrs.get("options") or {}).get("detections")

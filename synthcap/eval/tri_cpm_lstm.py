@@ -55,7 +55,7 @@ def is_tri_cpm_lstm(checkpoint: str | Path) -> bool:
 
 def load_tri_cpm_lstm(checkpoint: str | Path):
     """The Tri-CPM-LSTM network of ``checkpoint``; InputFormatError for any other checkpoint."""
-    from synthcap.training.stages import load_model
+    from synthcap.models.checkpoint import load_model
 
     if not is_tri_cpm_lstm(checkpoint):
         meta = _meta(checkpoint)

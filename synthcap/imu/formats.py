@@ -34,7 +34,7 @@ Sensors are looked up by name, not position. Malformed files raise :class:`Senso
 that are not ASCII (:mod:`synthcap.text_input`), wrong counts, truncation, more than
 :data:`MAX_FRAMES` frames. ``.sensors`` values are returned as written, NaN and inf included
 (a dropped reading; which readings to trust is the reader's decision,
-:mod:`synthcap.data.totalcapture.reader`). A calibration quaternion must be finite with a
+:mod:`synthcap.datasets.totalcapture.reader`). A calibration quaternion must be finite with a
 norm within :data:`CALIBRATION_NORM_TOLERANCE` of 1 (it is then normalised): a zero or
 non-unit quaternion is no rotation.
 """

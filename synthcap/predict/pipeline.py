@@ -60,7 +60,7 @@ from synthcap.predict.rows import AVERAGED, DENSE, IMU_LSTM, PVH, PVH_LSTM, ROWS
 from synthcap.predict.trust import RowTrust
 from synthcap.solve.take_solve import TakeSolveConfig, TakeSolveStream, performer
 from synthcap.training.data import CHANNELS
-from synthcap.training.stages import load_model
+from synthcap.models.checkpoint import load_model
 from synthcap.validity import JointTrust, trust_keys
 from synthcap.vision.frame_hull import FrameHull
 from synthcap.vision.hull_support import hull_support, views_with_foreground

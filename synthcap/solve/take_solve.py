@@ -132,7 +132,7 @@ def performer(take: Take | TakeInfo) -> Performer:
     info = take if isinstance(take, TakeInfo) else take.info
     spec = info.attrs.get("spec") if isinstance(info.attrs, dict) else None
     if info.source == "synthetic" and spec:
-        from synthcap.data.synthesis import TakeSpec, load_take_motion
+        from synthcap.synth.synthesis import TakeSpec, load_take_motion
 
         motion = load_take_motion(TakeSpec.from_dict(spec))
     elif isinstance(take, TakeInfo):
@@ -297,7 +297,7 @@ def take_motion(take: Take) -> Motion:
     on the performer's Vicon skeleton (TotalCapture)."""
     spec = take.info.attrs.get("spec") if isinstance(take.info.attrs, dict) else None
     if take.info.source == "synthetic" and spec:
-        from synthcap.data.synthesis import TakeSpec, load_take_motion
+        from synthcap.synth.synthesis import TakeSpec, load_take_motion
 
         return load_take_motion(TakeSpec.from_dict(spec))
     if take.joint_orientations is None:

@@ -215,7 +215,7 @@ def _vision_key(key: str, wrap: Callable[[Any], Any]) -> Callable[[dict, Any, Pa
 
 def _vision_identity(key: str, unwrap: Callable[[Any], Any]) -> Callable[[dict, list[dict]], Any]:
     def identity(test: dict, stages: list[dict]) -> Any:
-        from synthcap.data.generate_config import VisionConfig
+        from synthcap.synth.generate_config import VisionConfig
 
         value = test.get("vision", {}).get(key, getattr(VisionConfig(), key))
         return unwrap(value)
@@ -274,7 +274,7 @@ def _rig_cameras(name: str) -> list[dict]:
 
 
 def _cameras_data(table: dict, value: Any, presets: Path) -> dict:
-    from synthcap.data.synthesis import RANDOM_RIG
+    from synthcap.synth.synthesis import RANDOM_RIG
 
     cams = table.setdefault("cameras", {})
     rigs = []
@@ -311,7 +311,7 @@ def _voxels(table: dict, value: int, presets: Path) -> dict:
 
 
 def _voxels_identity(test: dict, stages: list[dict]) -> int:
-    from synthcap.data.generate_config import OutputConfig
+    from synthcap.synth.generate_config import OutputConfig
 
     return test.get("output", {}).get("pvh_resolution", OutputConfig().pvh_resolution)
 

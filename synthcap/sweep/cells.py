@@ -124,7 +124,7 @@ def _job(out: Path, role: str, table: dict, base_folder: str = "") -> DataJob:
 def base_takes_complete(table: dict, folder: str, source: str) -> bool:
     """True when ``folder`` holds every take the generate ``table`` plans, complete and made
     from the same take spec (what ``synthcap generate`` would keep)."""
-    from synthcap.data.generate_config import config_from_dict, plan_takes
+    from synthcap.synth.generate_config import config_from_dict, plan_takes
     from synthcap.data.hdf5_take import is_complete, take_spec_of
 
     if not folder or not Path(folder).is_dir():

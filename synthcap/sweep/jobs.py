@@ -1,7 +1,7 @@
 """The jobs of a sweep, each run by the engine (a Ray task or a pool process):
 
 - :func:`make_takes`: a data job: writes its generate config and generates it
-  (:func:`synthcap.data.generate.generate`, resumable: complete takes are kept);
+  (:func:`synthcap.synth.generate.generate`, resumable: complete takes are kept);
 - :func:`prepare_base`: the base's training takes and recipe stages, when not yet made
   (as ``scripts/synthetic_benchmark.sh`` or the demo would make them);
 - :func:`run_cell`: a cell: the stages it trains again (:mod:`synthcap.sweep.stages`), then
@@ -46,8 +46,8 @@ def _threads(cpus: int) -> None:
 
 def make_takes(job: DataJob, options: JobOptions) -> dict[str, Any]:
     """Generate the takes of a data job into its folder; returns what was made."""
-    from synthcap.data.generate import generate
-    from synthcap.data.generate_config import load_config
+    from synthcap.synth.generate import generate
+    from synthcap.synth.generate_config import load_config
     from synthcap.sweep.toml_write import write_toml
 
     start = time.perf_counter()
@@ -79,8 +79,8 @@ def prepare_base(spec: SweepSpec, options: JobOptions) -> dict[str, str]:
     """Make what the base lacks: its training / validation takes (from ``base.train`` /
     ``base.val`` into the folders the recipe reads) and its recipe stages; returns stage -> checkpoint."""
     from synthcap.assets import read_config_file
-    from synthcap.data.generate import generate
-    from synthcap.data.generate_config import config_from_dict
+    from synthcap.synth.generate import generate
+    from synthcap.synth.generate_config import config_from_dict
     from synthcap.sweep.cells import base_takes_complete
     from synthcap.sweep.stages import data_folders, train_base
 

@@ -18,7 +18,7 @@ from synthcap.errors import ConfigError
 
 def make_shard(config, out: str, shard: tuple[int, int], workers: int, strict: bool, ray_bars: bool) -> dict[str, Any]:
     """Generate shard ``(i, N)`` of ``config`` into ``out`` (a job); returns its summary's fields."""
-    from synthcap.data.generate import generate
+    from synthcap.synth.generate import generate
     from synthcap.sweep.engine import ray_bar_class
 
     summary = generate(config, out, workers, shard, strict, progress=ray_bars, bar=ray_bar_class() if ray_bars else None,
@@ -32,10 +32,10 @@ def generate_with_engine(config, out: str | Path, engine, shards: int | None = N
                          strict: bool = False, progress: bool = True):
     """Every take of ``config`` made by ``shards`` jobs of ``workers`` CPUs on ``engine``
     (default: as many shards as the engine's CPUs hold); returns the
-    :class:`~synthcap.data.generate.GenerateSummary` of them all."""
+    :class:`~synthcap.synth.generate.GenerateSummary` of them all."""
     import time
 
-    from synthcap.data.generate import GenerateSummary, write_index
+    from synthcap.synth.generate import GenerateSummary, write_index
     from synthcap.sweep.engine import progress_bar
 
     if workers < 1 or (shards is not None and shards < 1):

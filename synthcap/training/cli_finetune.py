@@ -58,8 +58,8 @@ def training_takes(args: argparse.Namespace) -> list[str]:
         raise ConfigError("finetune: give either --root (the TotalCapture dataset) or --takes (imported take files)")
     if args.takes:
         return [str(t) for t in args.takes]
-    from synthcap.data.totalcapture.options import TotalCaptureOptions
-    from synthcap.data.totalcapture.protocol import Protocol, import_split, parse_cameras
+    from synthcap.datasets.totalcapture.options import TotalCaptureOptions
+    from synthcap.datasets.totalcapture.protocol import Protocol, import_split, parse_cameras
 
     protocol = Protocol(split="train", subjects=_csv(args.subjects), cameras=parse_cameras(args.cameras),
                         frame_step=args.frame_step)

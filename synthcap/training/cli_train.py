@@ -1,12 +1,11 @@
-"""``synthcap train <config.toml>``: run one training stage (the lead wires
-:func:`add_train_parser` into :mod:`synthcap.cli`). Multi-GPU / multi-process:
-``torchrun --nproc_per_node N -m synthcap.training.cli_train <config.toml>``."""
+"""``synthcap train <config.toml>``: run one training stage (:func:`add_train_parser` is wired
+into :mod:`synthcap.cli`). Multi-GPU / multi-process:
+``torchrun --nproc_per_node N -m synthcap train <config.toml>``."""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import sys
 
 
 
@@ -71,14 +70,3 @@ def stage_done(config) -> bool:
     if changes_since(state, config, upstream_digests(stage_inputs(config))):
         return False
     return stored_config(state).optim.steps == config.optim.steps and state.get("step", 0) >= config.optim.steps
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``torchrun ... -m synthcap.training.cli_train STAGE.toml``: the ``synthcap train`` command."""
-    from synthcap.cli import main as synthcap_main
-
-    return synthcap_main(["train", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -5,7 +5,7 @@ Whichever stage a checkpoint of ``synthcap train`` holds (``pvh_net``, ``lstm_vi
 stage again with the checkpoint's stored config, except:
 
 - ``data.train``: the TotalCapture takes (the protocol's train split imported into the
-  cache, :mod:`synthcap.data.totalcapture.protocol`), ``data.val`` as given ("" = none),
+  cache, :mod:`synthcap.datasets.totalcapture.protocol`), ``data.val`` as given ("" = none),
   ``data.solved_dir`` (with ``imu_input = "solved"``) a folder of the real takes' IMU solves:
   given, or written to ``<out_dir>/solved`` (:func:`synthcap.solve.solved_files.write_solved_dir`)
   with the solve settings the pretrained stage's solved files record (a solve with a pose
@@ -20,7 +20,7 @@ network instead (seeded), the baseline a fine-tuning gain is measured against. F
 (a from-scratch chain is ``synthcap train`` of every stage on the TotalCapture takes).
 
 ``fraction < 1`` trains on a deterministic random subset of the stage's training items
-(frames, or look-back windows ending at a frame; :func:`~synthcap.data.totalcapture.protocol.select_fraction`),
+(frames, or look-back windows ending at a frame; :func:`~synthcap.datasets.totalcapture.protocol.select_fraction`),
 like the paper's Table 8 ("an increasing percentage of total available training data ...
 randomly sampled" from S1-S3's frames); one seed gives nested subsets.
 
@@ -41,7 +41,7 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 from torch import nn
-from synthcap.data.totalcapture.protocol import TEST
+from synthcap.datasets.totalcapture.protocol import TEST
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.models.config import StageConfig, stage_config_from_dict, stored_table, to_table
 from synthcap.training.provenance import state_digest
@@ -132,7 +132,7 @@ def finetune_stage_config(state: dict[str, Any], config: FinetuneConfig, train_s
 def split_source(takes: Sequence[str | Path], folder: Path) -> str:
     """A take source for ``data.train`` holding exactly ``takes``: ``folder/index.json``
     (the index ``synthcap generate`` writes) with their absolute paths, written atomically."""
-    from synthcap.data.generate import INDEX_FILE
+    from synthcap.synth.generate import INDEX_FILE
     from synthcap.data.hdf5_take import take_paths
 
     paths = [p.resolve() for source in takes for p in take_paths(source)]
@@ -241,7 +241,7 @@ def load_pretrained(task: Task, state: dict[str, Any], path: str) -> None:
 def run_finetune(config: FinetuneConfig, device: str = "auto", resume: bool = True) -> dict[str, float]:
     """Train the pretrained checkpoint's stage on the TotalCapture takes (see the module
     docstring); resumes ``<out_dir>/checkpoints/last.pt`` when ``resume``. Returns the metrics.
-    Under torchrun, DDP (as :func:`~synthcap.training.stages.run_stage`: ``python -m synthcap.cli finetune ...``)."""
+    Under torchrun, DDP (as :func:`~synthcap.training.stages.run_stage`: ``python -m synthcap finetune ...``)."""
     state = load_checkpoint(config.pretrained)
     out = Path(config.out_dir)
     source = split_source(list(config.train), out / SPLIT_FOLDER)

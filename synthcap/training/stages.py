@@ -10,23 +10,22 @@
 4. ``finetune`` (optional): the whole :class:`~synthcap.models.fusion.FusedPoseModel`
    end to end on windows of PVH volumes and IMU inputs.
 
-Later stages name the earlier checkpoints in ``[inputs]``; :func:`load_model` rebuilds a
+Later stages name the earlier checkpoints in ``[inputs]``; :func:`~synthcap.models.checkpoint.load_model` rebuilds a
 network from any checkpoint.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
 import torch
-from torch import nn
 
 from synthcap.errors import ConfigError, InputFormatError
+from synthcap.models.checkpoint import build_model, frozen_model, stage_checkpoint
 from synthcap.models.augment import random_vertical_rotation, rotate_joints, vertical_rotations
-from synthcap.models.config import FusionConfig, PVHNetConfig, StageConfig, TemporalConfig, to_table
+from synthcap.models.config import StageConfig, to_table
 from synthcap.models.fusion import DenseFusion, FusedPoseModel
 from synthcap.models.pvh_net import PVHNet, check_grid, trained_grid
 from synthcap.models.temporal import JointLSTM
@@ -34,54 +33,6 @@ from synthcap.motion.joint_sets import JOINT_SETS
 from synthcap.training.data import PVHDataset, StreamWindows, solved_imu_joints, take_arrays
 from synthcap.training.provenance import StaleCheckpointError, upstream_digests
 from synthcap.training.trainer import Placement, Task, Trainer, fit_and_finish, placement
-
-
-# ---------------------------------------------------------------------------- checkpoints -> nets
-def _build(meta: dict) -> nn.Module:
-    kind = meta["kind"]
-    if kind == "pvh_net":
-        return PVHNet(_config(PVHNetConfig, meta["pvh_net"]))
-    if kind == "lstm":
-        return JointLSTM(_config(TemporalConfig, meta["temporal"]))
-    if kind == "fusion":
-        return DenseFusion(FusionConfig(**meta["fusion"]))
-    if kind == "fused":
-        return FusedPoseModel(*(_build(meta[k]) for k in ("pvh_net_meta", "vision_meta", "imu_meta", "fusion_meta")))
-    raise ConfigError(f"unknown model kind {kind!r} in a checkpoint")
-
-
-def _config(cls, table: dict):
-    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in table.items()})
-
-
-def _checkpoint(path: str, expected: str) -> dict:
-    if not path:
-        raise ConfigError(f"[inputs] {expected}: the checkpoint of the {expected!r} stage is required")
-    if not Path(path).is_file():
-        raise InputFormatError(f"no checkpoint here (train the {expected!r} stage first)", path)
-    state = torch.load(path, map_location="cpu", weights_only=False)
-    if state.get("stage") not in (expected, "finetune") or "model_meta" not in state:
-        raise InputFormatError(f"not a checkpoint of stage {expected!r} (got {state.get('stage')!r})", path)
-    return state
-
-
-def load_model(path: str | Path, device: str | torch.device = "cpu") -> nn.Module:
-    """The network of checkpoint ``path`` (any stage) with its trained weights, in eval mode;
-    its ``checkpoint`` attribute holds the stage config, metrics and model metadata."""
-    state = torch.load(path, map_location="cpu", weights_only=False)
-    model = _build(state["model_meta"])
-    model.load_state_dict(state["model"])
-    model.checkpoint = {k: state[k] for k in ("stage", "config", "model_meta", "metrics", "code_version")}
-    return model.to(device).eval()
-
-
-def _frozen(path: str, stage: str, device: torch.device) -> tuple[nn.Module, dict]:
-    state = _checkpoint(path, stage)
-    model = _build(state["model_meta"])
-    model.load_state_dict(state["model"])
-    for p in model.parameters():
-        p.requires_grad_(False)
-    return model.to(device).eval(), state
 
 
 # ---------------------------------------------------------------------------- forwards
@@ -126,7 +77,7 @@ def _fusion_forward(model, batch, generator):
 @torch.no_grad()
 def _per_frame_pvh_joints(config: StageConfig, source: str, device: torch.device) -> tuple[list[np.ndarray], dict]:
     """The frozen convnet's joints ``(T_k, 3J)`` for every frame of every take of ``source``."""
-    net, state = _frozen(config.inputs.pvh_net, "pvh_net", device)
+    net, state = frozen_model(config.inputs.pvh_net, "pvh_net", device)
     channels = state["config"]["data"]["pvh_channels"]
     data = PVHDataset(source, 1, config.data.joint_set, channels)
     check_grid(trained_grid(state["model_meta"]), data.grid, source, "this data")
@@ -213,14 +164,14 @@ def _lstm_task(stream: str) -> Callable[[StageConfig, Placement], Task]:
 
 @torch.no_grad()
 def _lstm_outputs(path: str, stage: str, windows: StreamWindows, device: torch.device) -> np.ndarray:
-    net, _ = _frozen(path, stage, device)
+    net, _ = frozen_model(path, stage, device)
     out = [net(windows[list(range(s, min(s + 256, len(windows))))]["inputs"].to(device)).flatten(1).cpu().numpy()
            for s in range(0, len(windows), 256)]
     return np.concatenate(out)
 
 
 def _fusion_data(config: StageConfig, source: str, device: torch.device) -> StreamWindows:
-    vision_input = _checkpoint(config.inputs.lstm_vision, "lstm_vision")["model_meta"].get("vision_input", "pvh_net")
+    vision_input = stage_checkpoint(config.inputs.lstm_vision, "lstm_vision")["model_meta"].get("vision_input", "pvh_net")
     if vision_input != config.data.vision_input:
         raise ConfigError(f"[data] vision_input = {config.data.vision_input!r}, but the lstm_vision checkpoint was "
                           f"trained on {vision_input!r}: {config.inputs.lstm_vision}")
@@ -273,9 +224,9 @@ class _FinetuneData(torch.utils.data.Dataset):
 def _finetune_task(config: StageConfig, where: Placement) -> Task:
     metas, nets = {}, []
     for stage in ("pvh_net", "lstm_vision", "lstm_imu", "fusion"):
-        state = _checkpoint(getattr(config.inputs, stage), stage)
+        state = stage_checkpoint(getattr(config.inputs, stage), stage)
         metas[stage] = state["model_meta"]
-        nets.append(_build(state["model_meta"]))
+        nets.append(build_model(state["model_meta"]))
         nets[-1].load_state_dict(state["model"])
     model = FusedPoseModel(*nets)
     meta = {"kind": "fused", "pvh_net_meta": metas["pvh_net"], "vision_meta": metas["lstm_vision"],
@@ -308,11 +259,11 @@ def stage_inputs(config: StageConfig) -> list[tuple[str, str]]:
 
 
 def fraction_task(task: Task, fraction: float, seed: int) -> tuple[Task, np.ndarray]:
-    """The task trained on :func:`~synthcap.data.totalcapture.protocol.select_fraction` of its
+    """The task trained on :func:`~synthcap.datasets.totalcapture.protocol.select_fraction` of its
     items (all of them at ``fraction`` 1); returns it and the kept item indices."""
     from torch.utils.data import Subset
 
-    from synthcap.data.totalcapture.protocol import select_fraction
+    from synthcap.datasets.totalcapture.protocol import select_fraction
 
     keep = select_fraction(len(task.train), fraction, seed)
     if fraction >= 1.0:

@@ -9,7 +9,7 @@ epoch, and every RNG (torch CPU / CUDA and the augmentation generator): a resume
 the same parameters as an uninterrupted one.
 
 Checkpoints (``<out_dir>/checkpoints/step_<n>.pt`` and ``last.pt``, written atomically by
-rank 0) hold the stage config, the resolved model config (:func:`synthcap.training.stages.load_model`
+rank 0) hold the stage config, the resolved model config (:func:`synthcap.models.checkpoint.load_model`
 rebuilds the net from it), the code version (``git describe``, else the package version)
 and the metrics. DDP: run under ``torchrun``; ``nccl`` on CUDA, ``gloo`` on CPU.
 """

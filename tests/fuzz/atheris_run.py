@@ -28,7 +28,7 @@ with atheris.instrument_imports(include=["synthcap"]):
     import synthcap.body.shapes  # noqa: F401
     import synthcap.cameras.calibration_file  # noqa: F401
     import synthcap.cameras.rigs  # noqa: F401
-    import synthcap.data.generate_config  # noqa: F401
+    import synthcap.synth.generate_config  # noqa: F401
     import synthcap.data.hdf5_take  # noqa: F401
     import synthcap.imu.formats  # noqa: F401
     import synthcap.motion.asf_amc  # noqa: F401
@@ -52,7 +52,7 @@ class FuzzFinding(Exception):
 def _quick(target: Target) -> Target:
     from dataclasses import replace
 
-    from synthcap.data.generate_config import load_config
+    from synthcap.synth.generate_config import load_config
     from synthcap.motion.procedural.query import parse_procedural
 
     if target.name == "procedural":

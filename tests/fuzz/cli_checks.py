@@ -162,7 +162,7 @@ def run_one(argv: list[str], cwd: Path) -> tuple[str, str, float]:
     """``(outcome, detail, seconds)`` of one command line (module docstring)."""
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
     t0 = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "synthcap.cli", *argv], cwd=cwd, env=env, preexec_fn=_cap,
+    proc = subprocess.Popen([sys.executable, "-m", "synthcap", *argv], cwd=cwd, env=env, preexec_fn=_cap,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
     try:
         _, err = proc.communicate(timeout=LIMIT_S)

@@ -191,19 +191,19 @@ def _totalcapture_gt(path: Path, files: dict) -> Any:
 
 
 def _generate(path: Path, files: dict) -> Any:
-    from synthcap.data.generate_config import load_config, plan_takes
+    from synthcap.synth.generate_config import load_config, plan_takes
 
     return plan_takes(load_config(path))
 
 
 def _detections(path: Path, files: dict) -> Any:
-    from synthcap.data.totalcapture.detections import load_detections
+    from synthcap.datasets.totalcapture.detections import load_detections
 
     return load_detections(path, list(range(1, 9)))
 
 
 def _clean_plates(path: Path, files: dict) -> Any:
-    from synthcap.data.totalcapture import reader
+    from synthcap.datasets.totalcapture import reader
 
     return reader._load_plates(str(path), [1, 3, 8], [(16, 9)] * 3)
 

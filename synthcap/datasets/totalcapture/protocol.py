@@ -27,7 +27,7 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
-from synthcap.data.totalcapture.options import TotalCaptureOptions
+from synthcap.datasets.totalcapture.options import TotalCaptureOptions
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.motion.joint_sets import JOINT_SETS
 
@@ -212,8 +212,8 @@ def import_split(root: str | Path, cache: str | Path, protocol: Protocol, option
     2D detections (``options.detections``) belong to one sequence each, so with several
     sequences the source must name them by a placeholder (:func:`sequence_detections`, e.g.
     ``openpose/{take}`` or ``detections/{take}.npz``)."""
-    from synthcap.data.totalcapture.cache import import_totalcapture
-    from synthcap.data.totalcapture.layout import discover
+    from synthcap.datasets.totalcapture.cache import import_totalcapture
+    from synthcap.datasets.totalcapture.layout import discover
 
     index = discover(root)
     pairs = protocol.sequences(index.sequences)

@@ -29,7 +29,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from synthcap.assets import asset_dir, read_config_file
-from synthcap.data.synthesis import MATTE_SOURCES, OCCLUSION_MODES, PLACEMENTS, RANDOM_RIG, TakeSpec
+from synthcap.synth.synthesis import MATTE_SOURCES, OCCLUSION_MODES, PLACEMENTS, RANDOM_RIG, TakeSpec
 from synthcap.errors import ConfigError
 from synthcap.text_input import parse_count
 from synthcap.vision.voxel_grid import DEFAULT_RESOLUTION, DEFAULT_SIZE, RESOLUTION_RANGE, SIZE_RANGE
@@ -105,7 +105,7 @@ class BodyConfig:
     """``[body]``: body-shape presets / TOML paths drawn uniformly; random girth log-sd;
     stature log-sd around each shape's suggested height (0: the motion's own height);
     log-sd of the performer's segment proportions (0: the clip's own skeleton; see
-    :func:`synthcap.data.synthesis.load_take_motion`)."""
+    :func:`synthcap.synth.synthesis.load_take_motion`)."""
 
     shapes: tuple[str, ...] = ("male", "female")
     girth_sd: float = 0.05

@@ -201,7 +201,7 @@ def _rig_frames(take: Take, path: Path) -> tuple[np.ndarray, np.ndarray]:
     spec = take.info.attrs.get("spec")
     if spec is None:
         raise _no_orientations(take, path)
-    from synthcap.data.synthesis import TakeSpec, load_take_motion, tc21_positions
+    from synthcap.synth.synthesis import TakeSpec, load_take_motion, tc21_positions
 
     motion = load_take_motion(TakeSpec.from_dict(spec))
     positions = tc21_positions(motion)

@@ -39,11 +39,11 @@ from synthcap import rotations
 from synthcap.cameras import read_calibration
 from synthcap.cameras.model import Camera
 from synthcap.data.sample import Sample, TakeInfo
-from synthcap.data.totalcapture.alignment import Alignment, align
-from synthcap.data.totalcapture.detections import DetectionTable, load_detections
-from synthcap.data.totalcapture.layout import SequenceSources, TotalCaptureIndex, discover
-from synthcap.data.totalcapture.options import TotalCaptureOptions
-from synthcap.data.totalcapture.video import VideoStream, estimate_clean_plate, matte_image
+from synthcap.datasets.totalcapture.alignment import Alignment, align
+from synthcap.datasets.totalcapture.detections import DetectionTable, load_detections
+from synthcap.datasets.totalcapture.layout import SequenceSources, TotalCaptureIndex, discover
+from synthcap.datasets.totalcapture.options import TotalCaptureOptions
+from synthcap.datasets.totalcapture.video import VideoStream, estimate_clean_plate, matte_image
 from synthcap.errors import ConfigError, InputFormatError, SensorFormatError
 from synthcap.imu import formats
 from synthcap.imu.calibration import calibrate_from_motion, find_calibration_window

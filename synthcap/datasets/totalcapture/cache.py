@@ -18,9 +18,9 @@ from typing import Sequence
 import h5py
 
 from synthcap.data.hdf5_take import TAKE_SUFFIX, is_complete, write_take
-from synthcap.data.totalcapture.layout import TotalCaptureIndex, discover, normal_subject
-from synthcap.data.totalcapture.options import TotalCaptureOptions
-from synthcap.data.totalcapture.reader import SOURCE, TotalCaptureTake, missing_files, select_cameras
+from synthcap.datasets.totalcapture.layout import TotalCaptureIndex, discover, normal_subject
+from synthcap.datasets.totalcapture.options import TotalCaptureOptions
+from synthcap.datasets.totalcapture.reader import SOURCE, TotalCaptureTake, missing_files, select_cameras
 from synthcap.errors import ConfigError, InputFormatError
 
 SequenceKey = tuple[str, str]

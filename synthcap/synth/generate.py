@@ -1,6 +1,6 @@
 """``synthcap generate``: the parallel, sharded, resumable dataset generator.
 
-:func:`generate` plans the takes of a config (:func:`~synthcap.data.generate_config.plan_takes`),
+:func:`generate` plans the takes of a config (:func:`~synthcap.synth.generate_config.plan_takes`),
 keeps this shard's (``take index % N == i``), skips takes whose file is complete and was
 made from the same :class:`TakeSpec`, and makes the others in ``workers`` processes
 (``spawn`` start method, ``MUJOCO_GL=egl``, one renderer per take in each process). Each
@@ -34,8 +34,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from synthcap.data.generate_config import GenerateConfig, load_config, parse_shard, plan_takes, shard_takes
-from synthcap.data.synthesis import TakeSpec
+from synthcap.synth.generate_config import GenerateConfig, load_config, parse_shard, plan_takes, shard_takes
+from synthcap.synth.synthesis import TakeSpec
 from synthcap.errors import SynthcapError
 
 INDEX_FILE = "index.json"
@@ -109,7 +109,7 @@ def make_take(spec_dict: dict[str, Any], path: str) -> dict[str, Any]:
     """Synthesise one take and write it to ``path`` (runs in a worker). Returns a result record;
     a SynthcapError (e.g. the motion does not import) is returned as ``{"error": ...}``."""
     from synthcap.data.hdf5_take import stale_partials, write_take
-    from synthcap.data.synthesis import TakeSynthesizer
+    from synthcap.synth.synthesis import TakeSynthesizer
 
     spec = TakeSpec.from_dict(spec_dict)
     for stale in stale_partials(Path(path)):
@@ -442,9 +442,3 @@ def run_generate(args: argparse.Namespace) -> int:
         for name in summary.written + summary.skipped:
             print(f"wrote       {write_take_contact_sheet(out / f'{name}.h5')}")
     return 0
-
-
-if __name__ == "__main__":  # pragma: no cover  (the tests run it as `python -m` to kill it)
-    from synthcap.cli import main
-
-    sys.exit(main())

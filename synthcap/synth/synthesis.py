@@ -1,6 +1,6 @@
 """The one code path that produces a synthetic take: :class:`TakeSpec` in, :class:`Sample` s out.
 
-Both the dataset generator (:mod:`synthcap.data.generate`) and the Gymnasium environment
+Both the dataset generator (:mod:`synthcap.synth.generate`) and the Gymnasium environment
 use :class:`TakeSynthesizer`; there is no second implementation of a frame.
 
 Pipeline of a take (everything seeded from ``TakeSpec.seed``):
@@ -37,6 +37,7 @@ import mujoco
 import numpy as np
 
 from synthcap.errors import ConfigError
+from synthcap.random_streams import frame_rng, take_rng, take_rngs
 from synthcap.motion.joint_sets import TC17, TC21, NameTableError, find_name_table, gather_tc21
 from synthcap.motion.skeleton import Motion
 from synthcap.data.sample import Sample, TakeInfo
@@ -49,11 +50,6 @@ OCCLUSION_MODES = ("depth", "labels")
 PLACEMENTS = ("volume", "as_is")
 RANDOM_RIG = "random"
 SYNTHESIS_VERSION = 2  # 2: realistic detector track, performers, estimated calibration and skeleton
-# Independent random streams of a take (index into SeedSequence(seed).spawn; new streams go
-# at the end, which leaves the earlier ones' draws as they were).
-_STREAMS = ("body", "rig", "occluders", "imu", "detector", "faults", "detector_track", "performer")
-
-
 @dataclass(frozen=True)
 class TakeSpec:
     """Everything that defines one synthetic take (JSON-serialisable: :meth:`to_dict`).
@@ -187,21 +183,6 @@ class TakeSpec:
         return self.detector != "none"
 
 
-def _rngs(seed: int) -> dict[str, np.random.Generator]:
-    return {k: np.random.default_rng(s) for k, s in zip(_STREAMS, np.random.SeedSequence(seed).spawn(len(_STREAMS)))}
-
-
-def take_rng(seed: int, stream: str) -> np.random.Generator:
-    """The whole take's Generator of ``stream`` (e.g. ``"detector_track"``: the detector's
-    persistent errors, :func:`~synthcap.vision.detector_track.simulate_track`)."""
-    return _rngs(seed)[stream]
-
-
-def frame_rng(seed: int, stream: str, t: int) -> np.random.Generator:
-    """The Generator of frame ``t`` for ``stream``: independent of the order frames are made in."""
-    return np.random.default_rng([int(seed), _STREAMS.index(stream), int(t)])
-
-
 MEASURED_HEIGHT_SD = 0.005  # m: a performer's stature as a stadiometer / tape gives it
 BONES = ("true", "estimated")
 
@@ -329,7 +310,7 @@ def build_take_scene(spec: TakeSpec, motion: Motion | None = None):
     from synthcap.replay import KinematicReplay
 
     motion = load_take_motion(spec) if motion is None else motion
-    rngs = _rngs(spec.seed)
+    rngs = take_rngs(spec.seed)
     humanoid = build_humanoid_for_motion(motion, _body_shape(spec, rngs["body"]))
     cameras = _cameras(spec, rngs["rig"])
     props = take_props(spec, motion)
@@ -344,7 +325,7 @@ def take_props(spec: TakeSpec, motion: Motion) -> tuple:
         return ()
     from synthcap.vision.occluders import OccluderConfig, random_occluders
 
-    return random_occluders(OccluderConfig(count=spec.occluders), _rngs(spec.seed)["occluders"], motion.root_positions)
+    return random_occluders(OccluderConfig(count=spec.occluders), take_rngs(spec.seed)["occluders"], motion.root_positions)
 
 
 def _cameras(spec: TakeSpec, rng: np.random.Generator) -> list:
@@ -381,7 +362,7 @@ class TakeSynthesizer:
         motion = load_take_motion(spec)
         self.motion = motion
         self.joints = tc21_positions(motion)
-        self.readings, full = simulate_take_imus(motion, spec.imu_preset, int(_rngs(spec.seed)["imu"].integers(2**31)),
+        self.readings, full = simulate_take_imus(motion, spec.imu_preset, int(take_rngs(spec.seed)["imu"].integers(2**31)),
                                                  TPOSE_SECONDS, TPOSE_BLEND_SECONDS)
         self._prefix = full.num_frames - motion.num_frames
         self.scene, self.qpos = build_take_scene(spec, motion)
@@ -622,4 +603,4 @@ class _Vision:
                                                  missing=self.spec.semantic_missing)
 
 
-__all__ = ["TakeSpec", "TakeSynthesizer", "build_take_scene", "frame_rng", "take_props", "take_rng", "load_take_motion", "performer_record", "tc21_positions", "motion_type"]
+__all__ = ["TakeSpec", "TakeSynthesizer", "build_take_scene", "take_props", "load_take_motion", "performer_record", "tc21_positions", "motion_type"]

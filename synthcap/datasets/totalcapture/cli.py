@@ -6,7 +6,7 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-from synthcap.data.totalcapture.options import IMU_CALIBRATIONS, MATTE_SOURCES, TotalCaptureOptions
+from synthcap.datasets.totalcapture.options import IMU_CALIBRATIONS, MATTE_SOURCES, TotalCaptureOptions
 
 
 def _cameras(text: str) -> tuple[int, ...]:
@@ -94,8 +94,8 @@ def options_from_args(args: argparse.Namespace) -> TotalCaptureOptions:
 
 
 def _run_import(args: argparse.Namespace) -> int:
-    from synthcap.data.totalcapture.cache import import_totalcapture
-    from synthcap.data.totalcapture.layout import discover
+    from synthcap.datasets.totalcapture.cache import import_totalcapture
+    from synthcap.datasets.totalcapture.layout import discover
 
     index = discover(args.root)
     print(f"found       {len(index.sequences)} sequence(s) under {args.root} ({index.layout} layout)")

@@ -1,0 +1,34 @@
+"""The independent random streams of a take, one per thing the simulator randomises.
+
+A take's ``seed`` spawns one :class:`numpy.random.Generator` per stream
+(:data:`TAKE_STREAMS`, through :class:`numpy.random.SeedSequence`); per-frame draws use
+:func:`frame_rng`, which depends only on ``(seed, stream, frame)`` so frames can be made in any
+order. The simulator (:mod:`synthcap.synth.synthesis`) and everything that re-simulates a
+take's draws from its stored seed (the Tri-CPM baseline's 2D detections,
+:mod:`synthcap.baselines.tri_cpm`) use these functions, so both get the same numbers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# Index into SeedSequence(seed).spawn: new streams go at the end, which leaves the earlier
+# ones' draws as they were.
+TAKE_STREAMS = ("body", "rig", "occluders", "imu", "detector", "faults", "detector_track", "performer")
+
+
+def take_rngs(seed: int) -> dict[str, np.random.Generator]:
+    """Every stream's Generator of the take with ``seed`` (fresh: nothing drawn yet)."""
+    return {k: np.random.default_rng(s) for k, s in zip(TAKE_STREAMS, np.random.SeedSequence(seed).spawn(len(TAKE_STREAMS)))}
+
+
+def take_rng(seed: int, stream: str) -> np.random.Generator:
+    """The whole take's Generator of ``stream`` (e.g. ``"detector_track"``: the detector's
+    persistent errors, :func:`~synthcap.vision.detector_track.simulate_track`)."""
+    return take_rngs(seed)[stream]
+
+
+def frame_rng(seed: int, stream: str, t: int) -> np.random.Generator:
+    """The Generator of frame ``t`` (0-based) for ``stream``: independent of the order frames
+    are made in."""
+    return np.random.default_rng([int(seed), TAKE_STREAMS.index(stream), int(t)])
