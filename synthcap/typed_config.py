@@ -30,6 +30,14 @@ def from_table(cls: type[T], table: Any, where: str, base: T | None = None, pref
         where: the place for messages (a file name, ``"path.toml: [optim]"``).
         base: values for the keys the table leaves out (default: the dataclass defaults).
         prefix: dotted key prefix of this table inside the file (for nested tables).
+
+    Returns:
+        The dataclass instance; a key the table leaves out takes ``base``'s value or the default.
+
+    Raises:
+        ConfigError: naming ``where`` and the dotted key, for a table that is not a table, an
+            unknown or (without ``base``) missing key, a value of the wrong type or out of range,
+            or one the dataclass's ``__post_init__`` refuses.
     """
     if not isinstance(table, dict):
         raise ConfigError(f"{where}: [{prefix.rstrip('.') or 'top level'}] must be a table, got {type(table).__name__}")
@@ -40,6 +48,10 @@ def from_table(cls: type[T], table: Any, where: str, base: T | None = None, pref
         raise ConfigError(
             f"{where}: unknown key(s) {', '.join(prefix + k for k in unknown)}; allowed: {', '.join(fields)}"
         )
+    if base is None:
+        missing = [n for n, f in fields.items() if n not in table and _required(f)]
+        if missing:
+            raise ConfigError(f"{where}: missing key(s) {', '.join(prefix + n for n in missing)}")
     values = {}
     for name, value in table.items():
         key = prefix + name
@@ -53,12 +65,29 @@ def from_table(cls: type[T], table: Any, where: str, base: T | None = None, pref
         raise ConfigError(f"{where}: [{prefix.rstrip('.') or cls.__name__}] {exc}") from None
 
 
-def bounded(default: Any, lo: float | None = None, hi: float | None = None, exclusive: bool = False) -> Any:
-    """A dataclass field with ``default`` whose value(s) must lie in ``[lo, hi]`` (``(lo, hi]`` if exclusive)."""
-    meta = {k: v for k, v in (("min", lo), ("max", hi)) if v is not None}
+def bounded(
+    default: Any = dataclasses.MISSING, lo: float | None = None, hi: float | None = None, exclusive: bool = False
+) -> Any:
+    """A dataclass field whose value(s) must lie in ``[lo, hi]`` (``(lo, hi]`` if exclusive).
+
+    Args:
+        default: the field's default; left out, the key is required.
+        lo: the lowest value allowed (None: no lower bound); applies to each element of a tuple.
+        hi: the highest value allowed (None: no upper bound).
+        exclusive: ``lo`` itself is not allowed.
+
+    Returns:
+        A :func:`dataclasses.field` carrying the bounds as metadata, checked by :func:`from_table`.
+    """
+    meta: dict[str, Any] = {k: v for k, v in (("min", lo), ("max", hi)) if v is not None}
     if exclusive:
         meta["exclusive"] = True
     return dataclasses.field(default=default, metadata=meta)
+
+
+def one_of(choices: tuple[str, ...], default: Any = dataclasses.MISSING) -> Any:
+    """A string field whose value must be one of ``choices`` (left without ``default``: required)."""
+    return dataclasses.field(default=default, metadata={"choices": choices})
 
 
 def to_table(obj: Any) -> dict[str, Any]:
@@ -72,6 +101,10 @@ def to_table(obj: Any) -> dict[str, Any]:
         return v
 
     return plain(dataclasses.asdict(obj))
+
+
+def _required(f: dataclasses.Field) -> bool:
+    return f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
 
 
 def _coerce(hint: Any, value: Any, where: str, key: str) -> Any:

@@ -145,7 +145,7 @@ def test_bad_body_shape_files_name_file_and_key(tmp_path):
     negative.write_text(text.replace("shin_radius = 0.055", "shin_radius = -0.05"))
     with pytest.raises(ConfigError, match=r"negative\.toml.*shin_radius"):
         load_body_shape(negative)
-    with pytest.raises(ConfigError, match="male, female, child"):
+    with pytest.raises(ConfigError, match="unknown body shape .giant.; shipped: child, female, heavy, male"):
         load_body_shape("giant")
 
 

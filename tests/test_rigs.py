@@ -92,12 +92,12 @@ def _rig_text(**overrides) -> str:
 @pytest.mark.parametrize(
     "overrides, words",
     [
-        ({"fx": "-3.0"}, "cameras[0].fx: expected a number in [6.4, 64000]"),
-        ({"fx": "1e308"}, "cameras[0].fx: expected a number in [6.4, 64000]"),
-        ({"k1": "1e6"}, "cameras[0].k1: expected a number in [-10, 10]"),
-        ({"position": "[1e9, 0.0, 2.0]"}, "cameras[0].position: expected a list of 3 numbers within +-1000"),
-        ({"position": "[1.0, 2.0]"}, "cameras[0].position: expected a list of 3 numbers"),
-        ({"look_at": None}, "cameras[0].look_at: missing key"),
+        ({"fx": "-3.0"}, "cameras[0].fx must lie in [6.4, 64000] pixels"),
+        ({"fx": "1e308"}, "cameras[0].fx must lie in [6.4, 64000] pixels"),
+        ({"k1": "1e6"}, "cameras[0].k1 must be <= 10.0"),
+        ({"position": "[1e9, 0.0, 2.0]"}, "cameras[0].position[0] must be <= 1000.0"),
+        ({"position": "[1.0, 2.0]"}, "cameras[0].position must have 3 values"),
+        ({"look_at": None}, "missing key(s) cameras[0].look_at"),
         ({"look_at": "[5.0, 0.0, 2.0]"}, "coincides"),
         ({"position": "[0.0, 0.0, 3.0]"}, "parallel"),
         ({"fy": '"big"'}, "cameras[0].fy"),

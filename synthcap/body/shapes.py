@@ -18,15 +18,16 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from synthcap import assets
 from synthcap.errors import ConfigError
-from synthcap.assets import asset_dir, read_toml
 from synthcap.motion.skeleton import Skeleton
+from synthcap.typed_config import from_table
 
-BODIES_DIR = asset_dir("bodies")
-PRESETS: tuple[str, ...] = ("male", "female", "child", "heavy")
+PRESETS: tuple[str, ...] = ("male", "female", "child", "heavy")  # the shipped shapes documented in the README
 MIN_HEIGHT_M, MAX_HEIGHT_M = 0.3, 3.0
 MAX_SIZE_RATIO = 0.5
 
@@ -88,37 +89,37 @@ def size_fields() -> tuple[str, ...]:
 
 
 def load_body_shape(name_or_path: str | Path) -> BodyShape:
-    """A preset (``"male"``, ``"female"``, ``"child"``) or a TOML file with every field of :class:`BodyShape`."""
-    if not isinstance(name_or_path, (str, Path)):
-        raise ConfigError(f"body shape: expected a preset name ({', '.join(PRESETS)}) or a .toml path, got {name_or_path!r}")
-    path = Path(name_or_path)
-    if str(name_or_path) in PRESETS:
-        path = BODIES_DIR / f"{name_or_path}.toml"
-    elif path.suffix != ".toml":
-        raise ConfigError(f"body shape {name_or_path!r}: expected one of {', '.join(PRESETS)} or a .toml file")
-    data = read_toml(path, "body shape file")
-    return _shape_from_dict(data, path)
+    """A shipped body shape or a user TOML file, through :func:`synthcap.assets.load`.
+
+    Args:
+        name_or_path: a shipped name (``"male"``, ``"female"``, ``"child"``, ``"heavy"``, or any
+            other file in ``sim_assets/bodies``) or a path to a TOML file with every size field
+            of :class:`BodyShape` (metres; ``name`` defaults to the file stem).
+
+    Returns:
+        The validated shape.
+
+    Raises:
+        ConfigError: naming the file and the key, for an unknown name or an invalid file.
+    """
+    return assets.load("bodies", name_or_path)
 
 
-def _shape_from_dict(data: dict, path: Path) -> BodyShape:
-    names = [f.name for f in dataclasses.fields(BodyShape)]
-    missing = [n for n in names if n not in data]
-    unknown = sorted(set(data) - set(names))
-    if missing or unknown:
-        raise ConfigError(f"{path}: body shape keys missing {missing} / unknown {unknown}; expected exactly {names}")
-    values = {}
-    for n in names:
-        v = data[n]
-        if n == "name":
-            if not isinstance(v, str):
-                raise ConfigError(f"{path}: key 'name' must be a string, got {v!r}")
-        elif isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ConfigError(f"{path}: key {n!r} must be a number (metres), got {v!r}")
-        values[n] = v if n == "name" else float(v)
-    try:
-        return BodyShape(**values)
-    except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from None
+def shape_from_table(data: dict[str, Any], path: Path) -> BodyShape:
+    """The :class:`BodyShape` of a parsed body TOML file (the ``"bodies"`` parser of :mod:`synthcap.assets`).
+
+    Args:
+        data: the file's top-level table: every field of :class:`BodyShape` (``name`` optional).
+        path: the file, named in messages and giving the default ``name``.
+
+    Returns:
+        The validated shape.
+
+    Raises:
+        ConfigError: naming the file and the key, for a missing, unknown or out-of-range key.
+    """
+    table = {"name": path.stem, **data} if isinstance(data, dict) else data
+    return from_table(BodyShape, table, str(path))
 
 
 def random_body_shape(base: BodyShape, rng: np.random.Generator, girth_sd: float = 0.08) -> BodyShape:

@@ -20,13 +20,14 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from synthcap.assets import asset_dir, read_toml
+from synthcap import assets
 from synthcap.cameras.calibration_file import MAX_CAMERAS, MAX_FOCAL_RATIO, MAX_IMAGE_SIDE, MAX_K1, MIN_FOCAL_RATIO
 from synthcap.cameras.model import Camera
 from synthcap.errors import ConfigError
+from synthcap.typed_config import bounded, from_table
 
-RIGS_DIR = asset_dir("rigs")
 MAX_POSITION_M = 1000.0
+Vec3 = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
@@ -39,104 +40,102 @@ class Rig:
     volume_size: tuple[float, float, float]
 
 
+@dataclass(frozen=True)
+class RigCamera:
+    """One ``[[cameras]]`` table of a rig file: ``position`` and ``look_at`` (world metres,
+    Z up), ``up`` (default world +Z), intrinsics ``fx, fy, cx, cy`` in pixels at the rig's
+    native size (pixel-centre convention; their bounds depend on the size: :func:`rig_from_table`)
+    and the radial distortion ``k1`` on normalised coordinates."""
+
+    position: Vec3 = bounded(lo=-MAX_POSITION_M, hi=MAX_POSITION_M)
+    look_at: Vec3 = bounded(lo=-MAX_POSITION_M, hi=MAX_POSITION_M)
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    name: str | None = None
+    up: Vec3 = bounded((0.0, 0.0, 1.0), -MAX_POSITION_M, MAX_POSITION_M)
+    k1: float = bounded(0.0, -MAX_K1, MAX_K1)
+
+
+@dataclass(frozen=True)
+class RigVolume:
+    """``[volume]``: the capture volume's centre and full extent along x, y, z (metres)."""
+
+    centre: Vec3 = bounded(lo=-MAX_POSITION_M, hi=MAX_POSITION_M)
+    size: Vec3 = bounded(lo=0.0, hi=MAX_POSITION_M, exclusive=True)
+
+
+@dataclass(frozen=True)
+class RigFile:
+    """A rig file as written: the native image size (pixels), the volume and the cameras."""
+
+    width: int = bounded(lo=1, hi=MAX_IMAGE_SIDE)
+    height: int = bounded(lo=1, hi=MAX_IMAGE_SIDE)
+    volume: RigVolume
+    cameras: tuple[RigCamera, ...]
+    name: str | None = None
+
+
 def available_rigs() -> list[str]:
     """Names of the rigs shipped in ``sim_assets/rigs``."""
-    return sorted(p.stem for p in RIGS_DIR.glob("*.toml"))
+    return assets.shipped("rigs")
 
 
-def _rig_path(name_or_path: str | Path) -> Path:
-    path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
-        return path
-    candidate = RIGS_DIR / f"{name_or_path}.toml"
-    if not candidate.exists():
-        raise ConfigError(f"unknown rig {str(name_or_path)!r}; available: {', '.join(available_rigs())} or a .toml path")
-    return candidate
-
-
-class _Table:
-    """Typed access to a TOML table, with errors naming the file and the key."""
-
-    def __init__(self, data: Any, path: Path, where: str):
-        if not isinstance(data, dict):
-            raise ConfigError(f"{path}: {where.rstrip('.') or 'top level'}: expected a table, got {data!r}")
-        self.data, self.path, self.where = data, path, where
-
-    def error(self, key: str, expected: str, got: Any) -> ConfigError:
-        return ConfigError(f"{self.path}: {self.where}{key}: expected {expected}, got {got!r}")
-
-    def get(self, key: str, default: Any = None) -> Any:
-        if key not in self.data:
-            if default is None:
-                raise ConfigError(f"{self.path}: {self.where}{key}: missing key")
-            return default
-        return self.data[key]
-
-    def number(self, key: str, lo: float, hi: float, default: float | None = None) -> float:
-        """A number in ``[lo, hi]``."""
-        value = self.get(key, default)
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and lo <= value <= hi
-        if not ok:
-            raise self.error(key, f"a number in [{lo:g}, {hi:g}]", value)
-        return float(value)
-
-    def integer(self, key: str, hi: int) -> int:
-        value = self.get(key)
-        if not isinstance(value, int) or isinstance(value, bool) or not 1 <= value <= hi:
-            raise self.error(key, f"an integer in [1, {hi}]", value)
-        return value
-
-    def vector(self, key: str, default: Sequence[float] | None = None, positive: bool = False) -> tuple[float, float, float]:
-        """Three numbers within +-MAX_POSITION_M (metres; in (0, MAX_POSITION_M] if ``positive``)."""
-        value = self.get(key, default)
-        lo = 0.0 if positive else -MAX_POSITION_M
-        if not (isinstance(value, (list, tuple)) and len(value) == 3 and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and lo <= v <= MAX_POSITION_M and (v > 0 or not positive)
-            for v in value
-        )):
-            bounds = f"in (0, {MAX_POSITION_M:g}]" if positive else f"within +-{MAX_POSITION_M:g}"
-            raise self.error(key, f"a list of 3 numbers {bounds} (metres)", value)
-        return tuple(float(v) for v in value)  # type: ignore[return-value]
-
-
-def _camera_from_table(table: _Table, width: int, height: int, index: int) -> Camera:
-    name = table.get("name", f"cam{index + 1}")
+def _camera(entry: RigCamera, width: int, height: int, index: int, path: Path) -> Camera:
+    where = f"{path}: cameras[{index}]"
     side = max(width, height)
-    focal = (MIN_FOCAL_RATIO * side, MAX_FOCAL_RATIO * side)
+    limits = {"fx": (MIN_FOCAL_RATIO * side, MAX_FOCAL_RATIO * side), "fy": (MIN_FOCAL_RATIO * side, MAX_FOCAL_RATIO * side),
+              "cx": (-0.5, width - 0.5), "cy": (-0.5, height - 0.5)}  # fmt: skip
+    for key, (lo, hi) in limits.items():
+        value = getattr(entry, key)
+        if not lo <= value <= hi:
+            raise ConfigError(f"{where}.{key} must lie in [{lo:g}, {hi:g}] pixels at {width}x{height}, got {value!r}")
     try:
         return Camera.look_at(
-            str(name),
-            table.vector("position"),
-            table.vector("look_at"),
-            up=table.vector("up", (0.0, 0.0, 1.0)),
-            fx=table.number("fx", *focal),
-            fy=table.number("fy", *focal),
-            cx=table.number("cx", -0.5, width - 0.5),
-            cy=table.number("cy", -0.5, height - 0.5),
-            k1=table.number("k1", -MAX_K1, MAX_K1, default=0.0),
-            width=width,
-            height=height,
+            entry.name or f"cam{index + 1}", entry.position, entry.look_at, up=entry.up, fx=entry.fx, fy=entry.fy,
+            cx=entry.cx, cy=entry.cy, k1=entry.k1, width=width, height=height,
         )
     except ValueError as exc:
-        if isinstance(exc, ConfigError):
-            raise
-        raise ConfigError(f"{table.path}: {table.where.rstrip('.')}: {exc}") from None
+        raise ConfigError(f"{where}: {exc}") from None
+
+
+def rig_from_table(data: dict[str, Any], path: Path) -> Rig:
+    """The :class:`Rig` of a parsed rig TOML file (the ``"rigs"`` parser of :mod:`synthcap.assets`).
+
+    Args:
+        data: the file's top-level table (see :class:`RigFile` and the module doc).
+        path: the file, named in messages and giving the default rig name.
+
+    Returns:
+        The rig, cameras at the native size.
+
+    Raises:
+        ConfigError: naming the file, the camera and the key, for a missing, unknown or
+            out-of-range key, a camera count outside 1 to ``MAX_CAMERAS`` or a camera whose
+            position coincides with its target or whose view is parallel to its ``up``.
+    """
+    rig = from_table(RigFile, data, str(path))
+    if not 1 <= len(rig.cameras) <= MAX_CAMERAS:
+        raise ConfigError(f"{path}: cameras must hold 1 to {MAX_CAMERAS} [[cameras]] tables, got {len(rig.cameras)}")
+    cameras = tuple(_camera(c, rig.width, rig.height, i, path) for i, c in enumerate(rig.cameras))
+    return Rig(rig.name or path.stem, cameras, rig.volume.centre, rig.volume.size)
 
 
 def read_rig(name_or_path: str | Path) -> Rig:
-    """Load a rig file (a shipped rig's name, e.g. ``"totalcapture"``, or a path)."""
-    path = _rig_path(name_or_path)
-    data = read_toml(path, "rig file")
-    top = _Table(data, path, "")
-    width, height = top.integer("width", MAX_IMAGE_SIDE), top.integer("height", MAX_IMAGE_SIDE)
-    volume = _Table(top.get("volume"), path, "volume.")
-    tables = top.get("cameras")
-    if not isinstance(tables, list) or not 1 <= len(tables) <= MAX_CAMERAS:
-        raise top.error("cameras", f"1 to {MAX_CAMERAS} [[cameras]] tables", tables)
-    cameras = tuple(
-        _camera_from_table(_Table(t, path, f"cameras[{i}]."), width, height, i) for i, t in enumerate(tables)
-    )
-    return Rig(str(top.get("name", path.stem)), cameras, volume.vector("centre"), volume.vector("size", positive=True))
+    """A rig at its native size, through :func:`synthcap.assets.load`.
+
+    Args:
+        name_or_path: a shipped rig's name (``"totalcapture"``, ``"human36m"``, ``"outdoor"``)
+            or a path to a rig TOML file.
+
+    Returns:
+        The rig.
+
+    Raises:
+        ConfigError: naming the file and the key, for an unknown name or an invalid file.
+    """
+    return assets.load("rigs", name_or_path)
 
 
 def _resolution(native: Camera, width: int | None, height: int | None) -> tuple[int, int]:
