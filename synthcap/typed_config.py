@@ -48,15 +48,15 @@ def from_table(cls: type[T], table: Any, where: str, base: T | None = None, pref
         raise ConfigError(
             f"{where}: unknown key(s) {', '.join(prefix + k for k in unknown)}; allowed: {', '.join(fields)}"
         )
-    if base is None:
-        missing = [n for n, f in fields.items() if n not in table and _required(f)]
-        if missing:
-            raise ConfigError(f"{where}: missing key(s) {', '.join(prefix + n for n in missing)}")
     values = {}
     for name, value in table.items():
         key = prefix + name
         values[name] = _coerce(hints[name], value, where, key)
         _check_range(fields[name].metadata, values[name], where, key)
+    if base is None:
+        missing = [n for n, f in fields.items() if n not in table and _required(f)]
+        if missing:
+            raise ConfigError(f"{where}: missing key(s) {', '.join(prefix + n for n in missing)}")
     try:
         return dataclasses.replace(base, **values) if base is not None else cls(**values)
     except ConfigError as exc:

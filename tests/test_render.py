@@ -328,14 +328,14 @@ def test_bad_input_is_reported(scene, tmp_path):
             r.render(mujoco.MjData(scene.model), ("matte", "normals"))
     bad = tmp_path / "bad.toml"
     bad.write_text('name = "bad"\n[[textures]]\nname = "t"\nkind = "marble"\nsize = 8\n')
-    with pytest.raises(ConfigError, match=r"bad\.toml: textures\[0\]: 'kind'"):
+    with pytest.raises(ConfigError, match=r"bad\.toml: textures\[0\]\.kind must be one of noise, tiles, curtain"):
         read_plate(bad)
     bad.write_text(
         '[[textures]]\nname = "t"\nkind = "noise"\nsize = 8\nbase = [1, 1]\naccent = [0, 0, 0]\nperiod = 4\n'
     )
-    with pytest.raises(ConfigError, match=r"bad\.toml: textures\[0\]: 'base' must be 3"):
+    with pytest.raises(ConfigError, match=r"bad\.toml: textures\[0\]\.base must have 3 values"):
         read_plate(bad)
-    with pytest.raises(ConfigError, match="no such plate"):
+    with pytest.raises(ConfigError, match="unknown plate 'moonbase'; shipped: outdoor, studio"):
         read_plate("moonbase")
     other = Camera.look_at("nowhere", (0, -4, 2), (0, 0, 1), fx=50, fy=50, cx=15.5, cy=8.5, width=32, height=18)
     with pytest.raises(ConfigError, match="'nowhere' is not in the model"):
@@ -359,7 +359,7 @@ def test_shipped_plates_and_their_textures_are_seeded():
     assert {"studio", "outdoor"} <= set(available_plates())
     for name in ("studio", "outdoor"):
         spec = read_plate(name)
-        assert spec.planes and spec.textures and spec.lights
+        assert spec.geoms and spec.textures and spec.lights
         for tex in spec.textures:
             a = texture_image(tex, np.random.default_rng(7))
             b = texture_image(tex, np.random.default_rng(7))

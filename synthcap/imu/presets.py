@@ -10,31 +10,50 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from synthcap.assets import asset_dir, read_toml
-from synthcap.errors import ConfigError
+from synthcap import assets
 from synthcap.imu.config import ImuConfig
 from synthcap.typed_config import from_table
-
-PRESET_DIR = asset_dir("imu")
 
 
 def preset_names() -> list[str]:
     """Names of the presets shipped in ``sim_assets/imu``."""
-    return sorted(p.stem for p in PRESET_DIR.glob("*.toml"))
+    return assets.shipped("imu")
 
 
 def load_preset(name_or_path: str | Path) -> ImuConfig:
-    """Load a preset by name (``"ideal"``, ``"xsens"``, ``"harsh"``) or from a TOML file path."""
-    path = Path(name_or_path)
-    if path.suffix != ".toml":
-        path = PRESET_DIR / f"{name_or_path}.toml"
-        if not path.exists():
-            raise ConfigError(f"unknown IMU preset {name_or_path!r}; known: {', '.join(preset_names())}")
-    data = read_toml(path, "IMU preset")
-    data.setdefault("name", path.stem)
-    return config_from_dict(data, where=str(path))
+    """An IMU error preset, through :func:`synthcap.assets.load`.
+
+    Args:
+        name_or_path: a shipped preset's name (``"ideal"``, ``"xsens"``, ``"harsh"``,
+            ``"realistic"``) or a path to a preset TOML file.
+
+    Returns:
+        The validated config (``name`` defaults to the file stem).
+
+    Raises:
+        ConfigError: naming the file and the dotted key, for an unknown name or an invalid file.
+    """
+    return assets.load("imu", name_or_path)
+
+
+def preset_from_table(data: dict[str, Any], path: Path) -> ImuConfig:
+    """The ``"imu"`` parser of :mod:`synthcap.assets`: :func:`config_from_dict` with ``name``
+    defaulting to the file stem."""
+    table = {"name": path.stem, **data} if isinstance(data, dict) else data
+    return config_from_dict(table, where=str(path))
 
 
 def config_from_dict(data: dict[str, Any], where: str = "config") -> ImuConfig:
-    """Build an :class:`ImuConfig` from nested dicts (as TOML gives them), validating every key."""
+    """An :class:`ImuConfig` from nested tables (as TOML gives them), every key validated.
+
+    Args:
+        data: tables mirroring :class:`ImuConfig`; missing keys take the defaults.
+        where: the place named in messages (a file name).
+
+    Returns:
+        The config.
+
+    Raises:
+        ConfigError: naming ``where`` and the dotted key, for an unknown key or a bad value.
+    """
     return from_table(ImuConfig, data, where)

@@ -20,60 +20,65 @@ from typing import Any
 import cv2
 import numpy as np
 
-from synthcap.assets import read_toml
+from synthcap import assets
 from synthcap.errors import ConfigError
+from synthcap.typed_config import bounded, from_table, one_of
 
-PLATE_DIR = Path(__file__).resolve().parents[2] / "sim_assets" / "plates"
 # MuJoCo geom groups used by the scene (MjvOption.geomgroup toggles them per pass).
 HUMAN_GROUP = 1
 BACKDROP_GROUP = 2
 PROP_GROUP = 3
 TEXTURE_KINDS = ("noise", "tiles", "curtain")
 MAX_NUMBER = 1e4  # metres, pixels, counts: nothing in a plate comes near it
+Vec3 = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
 class TextureSpec:
-    """A procedural texture: ``kind`` in TEXTURE_KINDS, colours as linear RGB in [0, 1]."""
+    """A procedural texture: ``kind`` in TEXTURE_KINDS, colours as linear RGB in [0, 1],
+    ``size`` texels a side, white noise of sd ``noise``, features every ``period`` texels."""
 
     name: str
-    kind: str
-    size: int
-    base: tuple[float, float, float]
-    accent: tuple[float, float, float]
-    noise: float
-    period: int
-    line_width: int = 2
+    kind: str = one_of(TEXTURE_KINDS)
+    size: int = bounded(lo=0, hi=MAX_NUMBER, exclusive=True)
+    base: Vec3 = bounded(lo=-MAX_NUMBER, hi=MAX_NUMBER)
+    accent: Vec3 = bounded(lo=-MAX_NUMBER, hi=MAX_NUMBER)
+    noise: float = bounded(lo=-MAX_NUMBER, hi=MAX_NUMBER)
+    period: int = bounded(lo=0, hi=MAX_NUMBER, exclusive=True)
+    line_width: int = bounded(2, 0, MAX_NUMBER, exclusive=True)
 
 
 @dataclass(frozen=True)
 class PlaneSpec:
-    """A textured rectangle: half-extents ``size`` (m), centre ``pos``, normal ``zaxis``."""
+    """A ``[[geoms]]`` entry: a textured rectangle of half-extents ``size`` (m), centre ``pos``
+    (world, m), normal ``zaxis`` and texture repeats ``texrepeat``."""
 
     name: str
-    size: tuple[float, float]
-    pos: tuple[float, float, float]
-    zaxis: tuple[float, float, float]
+    size: tuple[float, float] = bounded(lo=-MAX_NUMBER, hi=MAX_NUMBER)
+    pos: Vec3 = bounded(lo=-MAX_NUMBER, hi=MAX_NUMBER)
     texture: str
-    texrepeat: tuple[float, float]
+    zaxis: Vec3 = bounded((0.0, 0.0, 1.0), -MAX_NUMBER, MAX_NUMBER)
+    texrepeat: tuple[float, float] = bounded((1.0, 1.0), -MAX_NUMBER, MAX_NUMBER)
 
 
 @dataclass(frozen=True)
 class TreelineSpec:
-    """``count`` boxes on a circle of ``radius`` (m), heights uniform in ``height`` (m)."""
+    """``count`` boxes on a circle of ``radius`` (m), heights uniform in ``height`` (m), ``depth`` (m) deep."""
 
     texture: str
-    count: int
-    radius: float
-    height: tuple[float, float]
-    depth: float
+    count: int = bounded(lo=0, hi=MAX_NUMBER, exclusive=True)
+    radius: float = bounded(lo=0.0, hi=MAX_NUMBER, exclusive=True)
+    height: tuple[float, float] = bounded(lo=-MAX_NUMBER, hi=MAX_NUMBER)
+    depth: float = bounded(lo=0.0, hi=MAX_NUMBER, exclusive=True)
 
 
 @dataclass(frozen=True)
 class LightSpec:
-    pos: tuple[float, float, float]
-    dir: tuple[float, float, float]
-    diffuse: tuple[float, float, float]
+    """A ``[[lights]]`` entry: position and direction (world, m) and diffuse RGB."""
+
+    pos: Vec3 = bounded(lo=-MAX_NUMBER, hi=MAX_NUMBER)
+    dir: Vec3 = bounded(lo=-MAX_NUMBER, hi=MAX_NUMBER)
+    diffuse: Vec3 = bounded(lo=-MAX_NUMBER, hi=MAX_NUMBER)
     directional: bool = False
     castshadow: bool = False
 
@@ -83,118 +88,59 @@ class PlateSpec:
     """One plate, as read from its TOML file (see sim_assets/plates/*.toml)."""
 
     name: str
-    textures: tuple[TextureSpec, ...]
-    planes: tuple[PlaneSpec, ...]
-    lights: tuple[LightSpec, ...]
-    headlight_ambient: float
-    headlight_diffuse: float
+    textures: tuple[TextureSpec, ...] = ()
+    geoms: tuple[PlaneSpec, ...] = ()
+    lights: tuple[LightSpec, ...] = ()
+    headlight_ambient: float = bounded(0.3, -MAX_NUMBER, MAX_NUMBER)
+    headlight_diffuse: float = bounded(0.3, -MAX_NUMBER, MAX_NUMBER)
     treeline: TreelineSpec | None = None
-    sky_top: tuple[float, float, float] | None = None
-    sky_bottom: tuple[float, float, float] | None = None
+    sky_top: Vec3 | None = bounded(None, -MAX_NUMBER, MAX_NUMBER)
+    sky_bottom: Vec3 | None = bounded(None, -MAX_NUMBER, MAX_NUMBER)
 
 
 def available_plates() -> list[str]:
     """Names of the plates shipped in sim_assets/plates."""
-    return sorted(p.stem for p in PLATE_DIR.glob("*.toml"))
-
-
-def _vector(table: dict, key: str, n: int, where: str, path: Path, default: Any = None) -> tuple[float, ...]:
-    value = table.get(key, default)
-    if value is None:
-        raise ConfigError(f"{path}: {where}: missing key {key!r} (expected {n} numbers)")
-    try:
-        out = tuple(float(v) for v in value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{path}: {where}: {key!r} must be {n} numbers, got {value!r}") from None
-    if len(out) != n or not all(abs(v) <= MAX_NUMBER for v in out):
-        raise ConfigError(f"{path}: {where}: {key!r} must be {n} numbers within +-{MAX_NUMBER:g}, got {value!r}")
-    return out
-
-
-def _number(table: dict, key: str, where: str, path: Path, default: Any = None, positive: bool = False) -> float:
-    value = table.get(key, default)
-    if value is None or isinstance(value, bool) or not isinstance(value, (int, float)) or not abs(value) <= MAX_NUMBER:
-        raise ConfigError(f"{path}: {where}: {key!r} must be a number within +-{MAX_NUMBER:g}, got {value!r}")
-    if positive and value <= 0:
-        raise ConfigError(f"{path}: {where}: {key!r} must be > 0, got {value!r}")
-    return float(value)
-
-
-def _texture(t: dict, i: int, path: Path) -> TextureSpec:
-    where = f"textures[{i}]"
-    kind = t.get("kind")
-    if kind not in TEXTURE_KINDS:
-        raise ConfigError(f"{path}: {where}: 'kind' must be one of {TEXTURE_KINDS}, got {kind!r}")
-    return TextureSpec(
-        name=str(t.get("name", f"texture{i}")),
-        kind=kind,
-        size=int(_number(t, "size", where, path, positive=True)),
-        base=_vector(t, "base", 3, where, path),
-        accent=_vector(t, "accent", 3, where, path),
-        noise=_number(t, "noise", where, path, default=0.0),
-        period=int(_number(t, "period", where, path, positive=True)),
-        line_width=int(_number(t, "line_width", where, path, default=2, positive=True)),
-    )
+    return assets.shipped("plates")
 
 
 def read_plate(name_or_path: str | Path) -> PlateSpec:
-    """Read a plate's TOML (a shipped name like ``"studio"`` or a path); raises ConfigError."""
-    path = Path(name_or_path)
-    if path.suffix != ".toml":
-        path = PLATE_DIR / f"{name_or_path}.toml"
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such plate; shipped plates: {available_plates()}")
-    doc = read_toml(path, "plate")
-    textures = tuple(_texture(t, i, path) for i, t in enumerate(doc.get("textures", [])))
-    names = {t.name for t in textures}
-    planes = []
-    for i, g in enumerate(doc.get("geoms", [])):
-        where = f"geoms[{i}]"
-        if g.get("texture") not in names:
-            raise ConfigError(f"{path}: {where}: texture {g.get('texture')!r} is not one of {sorted(names)}")
-        planes.append(
-            PlaneSpec(
-                name=str(g.get("name", f"plane{i}")),
-                size=_vector(g, "size", 2, where, path),
-                pos=_vector(g, "pos", 3, where, path),
-                zaxis=_vector(g, "zaxis", 3, where, path, default=(0.0, 0.0, 1.0)),
-                texture=g["texture"],
-                texrepeat=_vector(g, "texrepeat", 2, where, path, default=(1.0, 1.0)),
-            )
-        )
-    lights = tuple(
-        LightSpec(
-            pos=_vector(li, "pos", 3, f"lights[{i}]", path),
-            dir=_vector(li, "dir", 3, f"lights[{i}]", path),
-            diffuse=_vector(li, "diffuse", 3, f"lights[{i}]", path),
-            directional=bool(li.get("directional", False)),
-            castshadow=bool(li.get("castshadow", False)),
-        )
-        for i, li in enumerate(doc.get("lights", []))
-    )
-    treeline = None
-    if "treeline" in doc:
-        tl = doc["treeline"]
-        if tl.get("texture") not in names:
-            raise ConfigError(f"{path}: treeline: texture {tl.get('texture')!r} is not one of {sorted(names)}")
-        treeline = TreelineSpec(
-            texture=tl["texture"],
-            count=int(_number(tl, "count", "treeline", path, positive=True)),
-            radius=_number(tl, "radius", "treeline", path, positive=True),
-            height=_vector(tl, "height", 2, "treeline", path),  # type: ignore[arg-type]
-            depth=_number(tl, "depth", "treeline", path, positive=True),
-        )
-    sky = {k: _vector(doc, k, 3, "top level", path) if k in doc else None for k in ("sky_top", "sky_bottom")}
-    return PlateSpec(
-        name=str(doc.get("name", path.stem)),
-        textures=textures,
-        planes=tuple(planes),
-        lights=lights,
-        headlight_ambient=_number(doc, "headlight_ambient", "top level", path, default=0.3),
-        headlight_diffuse=_number(doc, "headlight_diffuse", "top level", path, default=0.3),
-        treeline=treeline,
-        **sky,  # type: ignore[arg-type]
-    )
+    """A plate, through :func:`synthcap.assets.load`.
+
+    Args:
+        name_or_path: a shipped plate's name (``"studio"``, ``"outdoor"``) or a path to a plate TOML file.
+
+    Returns:
+        The validated plate.
+
+    Raises:
+        ConfigError: naming the file and the key, for an unknown name or an invalid file.
+    """
+    return assets.load("plates", name_or_path)
+
+
+def plate_from_table(data: dict[str, Any], path: Path) -> PlateSpec:
+    """The :class:`PlateSpec` of a parsed plate TOML file (the ``"plates"`` parser of :mod:`synthcap.assets`).
+
+    Args:
+        data: the file's top-level table (``name`` defaults to the file stem).
+        path: the file, named in messages.
+
+    Returns:
+        The plate.
+
+    Raises:
+        ConfigError: naming the file and the key, for a missing, unknown or out-of-range key,
+            or a geom or tree line naming a texture the file does not define.
+    """
+    table = {"name": path.stem, **data} if isinstance(data, dict) else data
+    plate = from_table(PlateSpec, table, str(path))
+    names = sorted(t.name for t in plate.textures)
+    users = [(f"geoms[{i}]", g.texture) for i, g in enumerate(plate.geoms)]
+    users += [("treeline", plate.treeline.texture)] if plate.treeline is not None else []
+    for where, texture in users:
+        if texture not in names:
+            raise ConfigError(f"{path}: {where}.texture {texture!r} is not one of the textures {names}")
+    return plate
 
 
 def _value_noise(rng: np.random.Generator, size: int, period: int) -> np.ndarray:
@@ -255,7 +201,7 @@ def add_plate(mjcf_root: Any, spec: PlateSpec, seed: int = 0) -> None:
         png = mjcf.Asset(contents=png_bytes(texture_image(tex, rng)), extension=".png")
         mjcf_root.asset.add("texture", name=f"plate_{tex.name}", type="2d", file=png)
         mjcf_root.asset.add("texture", name=f"plate_{tex.name}_cube", type="cube", file=png)
-    for p in spec.planes:
+    for p in spec.geoms:
         mat = mjcf_root.asset.add(
             "material", name=f"plate_{p.name}", texture=f"plate_{p.texture}", texrepeat=list(p.texrepeat),
             specular=0.05, shininess=0.1,

@@ -18,13 +18,13 @@ import dataclasses
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from synthcap.assets import asset_dir, read_toml
+from synthcap import assets
 from synthcap.errors import ConfigError
 from synthcap.motion.joint_sets import TC21
 from synthcap.typed_config import bounded, from_table
 
-PRESET_DIR = asset_dir("detectors")
 Vec3 = tuple[float, float, float]
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
 # The keypoint kind of every TC21 joint (offsets are given per kind, mirrored left/right).
@@ -222,26 +222,46 @@ class DetectorConfig:
 
 def detector_preset_names() -> list[str]:
     """Names of the presets shipped in ``sim_assets/detectors``."""
-    return sorted(p.stem for p in PRESET_DIR.glob("*.toml"))
+    return assets.shipped("detectors")
 
 
 def config_from_dict(data: dict, where: str = "detector config") -> DetectorConfig:
-    """A :class:`DetectorConfig` from nested tables (as TOML gives them), every key validated."""
+    """A :class:`DetectorConfig` from nested tables (as TOML gives them), every key validated.
+
+    Args:
+        data: tables mirroring :class:`DetectorConfig`; missing keys take the defaults (off).
+        where: the place named in messages (a file name).
+
+    Returns:
+        The config.
+
+    Raises:
+        ConfigError: naming ``where`` and the dotted key, for an unknown key or a bad value.
+    """
     return from_table(DetectorConfig, data, where)
 
 
+def preset_from_table(data: dict[str, Any], path: Path) -> DetectorConfig:
+    """The ``"detectors"`` parser of :mod:`synthcap.assets`: :func:`config_from_dict` with
+    ``name`` defaulting to the file stem."""
+    table = {"name": path.stem, **data} if isinstance(data, dict) else data
+    return config_from_dict(table, str(path))
+
+
 def load_detector_config(name_or_path: str | Path) -> DetectorConfig:
-    """A shipped preset by name or a TOML file by path (``name`` defaults to the file stem)."""
-    path = Path(name_or_path)
-    if path.suffix != ".toml":
-        path = PRESET_DIR / f"{name_or_path}.toml"
-        if not path.exists():
-            raise ConfigError(f"unknown detector preset {str(name_or_path)!r}; choose from {detector_preset_names()} "
-                              "or give a .toml path")
-    data = read_toml(path, "detector preset")
-    if isinstance(data, dict):
-        data.setdefault("name", path.stem)
-    return config_from_dict(data, str(path))
+    """A detector preset, through :func:`synthcap.assets.load`.
+
+    Args:
+        name_or_path: a shipped preset's name (``"perfect"``, ``"openpose_like"``, ``"noisy"``,
+            ``"realistic"``) or a path to a detector TOML file.
+
+    Returns:
+        The validated config (``name`` defaults to the file stem).
+
+    Raises:
+        ConfigError: naming the file and the dotted key, for an unknown name or an invalid file.
+    """
+    return assets.load("detectors", name_or_path)
 
 
 class _Presets(Mapping):
@@ -268,12 +288,10 @@ DETECTOR_PRESETS: Mapping[str, DetectorConfig] = _Presets()
 
 
 def detector_preset(name: str | Path) -> DetectorConfig:
-    """A shipped preset by name, or a detector TOML file by path."""
-    if str(name).endswith(".toml"):
-        return load_detector_config(name)
-    if name not in DETECTOR_PRESETS:
-        raise ConfigError(f"unknown detector preset {name!r}; choose from {sorted(DETECTOR_PRESETS)}")
-    return DETECTOR_PRESETS[name]
+    """:func:`load_detector_config`, a shipped preset read once (:data:`DETECTOR_PRESETS`)."""
+    if isinstance(name, str) and name in DETECTOR_PRESETS:
+        return DETECTOR_PRESETS[name]
+    return load_detector_config(name)
 
 
 __all__ = ["BurstConfig", "DETECTOR_PRESETS", "DetectorConfig", "DriftConfig", "JOINT_KIND", "KeypointOffsets",

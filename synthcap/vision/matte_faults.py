@@ -31,7 +31,7 @@ from typing import Any, Callable, Sequence
 import cv2
 import numpy as np
 
-from synthcap.assets import asset_dir, read_toml
+from synthcap import assets
 from synthcap.body.segments import SEGMENTS
 from synthcap.cameras.model import Camera, CameraArray
 from synthcap.errors import ConfigError
@@ -376,14 +376,14 @@ def fault_config_from_dict(data: dict[str, Any], source: str = "<dict>") -> Matt
 
 def available_fault_presets() -> tuple[str, ...]:
     """Names of the shipped presets in ``sim_assets/vision`` (``clean``, ``studio``, ``harsh``, ...)."""
-    return tuple(sorted(p.stem for p in asset_dir("vision").glob("*.toml")))
+    return tuple(assets.shipped("vision"))
+
+
+def preset_from_table(data: dict[str, Any], path: Path) -> MatteFaultConfig:
+    """The ``"vision"`` parser of :mod:`synthcap.assets` (:func:`fault_config_from_dict`)."""
+    return fault_config_from_dict(data, str(path))
 
 
 def load_fault_config(name_or_path: str | Path) -> MatteFaultConfig:
-    """A shipped preset by name or a TOML file by path."""
-    path = Path(name_or_path)
-    if path.suffix != ".toml":
-        path = asset_dir("vision") / f"{name_or_path}.toml"
-        if not path.exists():
-            raise ConfigError(f"unknown matte fault preset {str(name_or_path)!r}; choose from {available_fault_presets()} or give a .toml path")
-    return fault_config_from_dict(read_toml(path, "matte fault config"), str(path))
+    """A matte fault preset: a shipped name or a TOML file by path, through :func:`synthcap.assets.load`."""
+    return assets.load("vision", name_or_path)
