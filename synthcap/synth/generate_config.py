@@ -28,10 +28,14 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from synthcap.assets import asset_dir, read_config_file
-from synthcap.synth.synthesis import MATTE_SOURCES, OCCLUSION_MODES, PLACEMENTS, RANDOM_RIG, TakeSpec
+from synthcap import assets
+from synthcap.assets import read_config_file
+from synthcap.body.shapes import load_body_shape, random_height
 from synthcap.errors import ConfigError
+from synthcap.motion.procedural import is_procedural, parse_procedural
+from synthcap.synth.synthesis import MATTE_SOURCES, OCCLUSION_MODES, PLACEMENTS, RANDOM_RIG, TakeSpec
 from synthcap.text_input import parse_count
+from synthcap.vision.semantic import MODES, check_missing
 from synthcap.vision.voxel_grid import DEFAULT_RESOLUTION, DEFAULT_SIZE, RESOLUTION_RANGE, SIZE_RANGE
 
 MOTION_SUFFIXES = (".bvh", ".amc", ".h5", ".hdf5")
@@ -311,23 +315,39 @@ def load_config(path: str | Path | None) -> GenerateConfig:
 
 
 # ---------------------------------------------------------------------- validation
-def _presets(kind: str) -> list[str]:
-    return sorted(p.stem for p in asset_dir(kind).glob("*.toml"))
-
-
-def _check_choice(source: str, key: str, values: Sequence[str], allowed: Sequence[str], paths_ok: bool = True) -> None:
+def _check_choice(source: str, key: str, values: Sequence[str], allowed: Sequence[str]) -> None:
     for v in values:
-        if v in allowed or (paths_ok and v.endswith(".toml") and Path(v).is_file()):
+        if v not in allowed:
+            raise ConfigError(f"{source}: key {key!r} has {v!r}; allowed values: {', '.join(allowed)}")
+
+
+def _check_assets(source: str, key: str, kind: str, values: Sequence[str], also: Sequence[str] = ()) -> None:
+    """Load every asset named by ``key`` through :func:`synthcap.assets.load`, the loader the
+    simulator uses, so a file that passes here is never refused in the middle of a run."""
+    for v in values:
+        if v in also:
             continue
-        extra = " or an existing .toml file" if paths_ok else ""
-        raise ConfigError(f"{source}: key {key!r} has {v!r}; allowed values: {', '.join(allowed)}{extra}")
+        try:
+            assets.load(kind, v)
+        except ConfigError as exc:
+            extra = f" (or {', '.join(repr(a) for a in also)})" if also else ""
+            raise ConfigError(f"{source}: key {key!r} has {v!r}{extra}: {exc}") from None
 
 
 def validate(config: GenerateConfig) -> None:
-    """Check every value against what exists (presets, rigs, modes); ConfigError names the key."""
-    from synthcap.vision.detector2d import DETECTOR_PRESETS
-    from synthcap.vision.semantic import MODES, check_missing
+    """Check every value of a parsed config against what exists.
 
+    Every asset it names (body shapes, rigs, plates, IMU presets, matte-fault presets, the
+    detector) is loaded and validated by :func:`synthcap.assets.load`; modes, ranges and
+    motion sources are checked too.
+
+    Args:
+        config: the parsed config (``config.source`` names the file in messages).
+
+    Raises:
+        ConfigError: naming the file, the key and the allowed values (for an asset file, the
+            loader's message naming that file and its key).
+    """
     s, o = config.source, config.output
     _check_range(s, "seed", config.seed)
     _check_range(s, "output.width", o.width)
@@ -340,21 +360,21 @@ def validate(config: GenerateConfig) -> None:
                           f"got {o.prefix!r}")
     if not o.dir:
         raise ConfigError(f"{s}: key 'output.dir' must be a folder name, got ''")
-    _check_choice(s, "takes.placement", (config.takes.placement,), PLACEMENTS, paths_ok=False)
-    _check_choice(s, "body.shapes", config.body.shapes, _presets("bodies"))
+    _check_choice(s, "takes.placement", (config.takes.placement,), PLACEMENTS)
+    _check_assets(s, "body.shapes", "bodies", config.body.shapes)
     for key in ("girth_sd", "height_sd", "proportion_sd"):
         _check_range(s, f"body.{key}", getattr(config.body, key))
-    _check_choice(s, "cameras.rigs", config.cameras.rigs, _presets("rigs") + [RANDOM_RIG])
-    _check_choice(s, "cameras.plates", config.cameras.plates, _presets("plates"))
-    _check_choice(s, "imu.presets", config.imu.presets, _presets("imu"))
+    _check_assets(s, "cameras.rigs", "rigs", config.cameras.rigs, also=(RANDOM_RIG,))
+    _check_assets(s, "cameras.plates", "plates", config.cameras.plates)
+    _check_assets(s, "imu.presets", "imu", config.imu.presets)
     v = config.vision
-    _check_choice(s, "vision.faults", v.faults, _presets("vision"))
-    _check_choice(s, "vision.detector", (v.detector,), sorted(DETECTOR_PRESETS) + [NO_DETECTOR])
-    _check_choice(s, "vision.semantic_mode", (v.semantic_mode,), MODES, paths_ok=False)
+    _check_assets(s, "vision.faults", "vision", v.faults)
+    _check_assets(s, "vision.detector", "detectors", (v.detector,), also=(NO_DETECTOR,))
+    _check_choice(s, "vision.semantic_mode", (v.semantic_mode,), MODES)
     check_missing(v.semantic_mode, v.semantic_missing, f"{s}: key 'vision.semantic_missing'")
     _check_range(s, "vision.semantic_sigma", v.semantic_sigma)
-    _check_choice(s, "vision.matte_source", (v.matte_source,), MATTE_SOURCES, paths_ok=False)
-    _check_choice(s, "vision.occlusion", (v.occlusion,), OCCLUSION_MODES, paths_ok=False)
+    _check_choice(s, "vision.matte_source", (v.matte_source,), MATTE_SOURCES)
+    _check_choice(s, "vision.occlusion", (v.occlusion,), OCCLUSION_MODES)
     takes = sum(_check_motion(s, i, m) * int(round(config.takes.per_motion * m.weight))
                 for i, m in enumerate(config.motions))
     if takes > MAX_TAKES:
@@ -370,8 +390,6 @@ def _check_range(source: str, key: str, value: float) -> None:
 
 def _check_motion(source: str, i: int, m: MotionEntry) -> int:
     """Check a motion entry; returns the number of motion sources it stands for."""
-    from synthcap.motion.procedural import is_procedural, parse_procedural
-
     key = f"motions[{i}]"
     if m.folder is not None:
         folder = Path(m.folder)
@@ -422,8 +440,6 @@ def _pick(rng: np.random.Generator, options: Sequence[Any]) -> Any:
 
 def plan_takes(config: GenerateConfig) -> list[TakeSpec]:
     """Every take of the config, in take-index order (see the module doc)."""
-    from synthcap.body.shapes import load_body_shape, random_height
-
     specs: list[TakeSpec] = []
     o, v = config.output, config.vision
     for source, weight in motion_sources(config):
