@@ -24,6 +24,7 @@ import numpy as np
 
 from synthcap import assets
 from synthcap.errors import ConfigError
+from synthcap.motion.procedural.anthropometry import standing_height
 from synthcap.motion.skeleton import Skeleton
 from synthcap.typed_config import from_table
 
@@ -147,8 +148,6 @@ def scale_to_height(skeleton: Skeleton, height: float) -> Skeleton:
     (:func:`~synthcap.motion.procedural.anthropometry.standing_height`: standing in the
     canonical T-pose, so rigs whose rest pose is no pose, like the Bandai-Namco BVH's, scale
     right too)."""
-    from synthcap.motion.procedural.anthropometry import standing_height
-
     if not height > 0:
         raise ConfigError(f"target height must be positive metres, got {height!r}")
     h = standing_height(skeleton)

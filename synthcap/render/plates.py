@@ -104,17 +104,7 @@ def available_plates() -> list[str]:
 
 
 def read_plate(name_or_path: str | Path) -> PlateSpec:
-    """A plate, through :func:`synthcap.assets.load`.
-
-    Args:
-        name_or_path: a shipped plate's name (``"studio"``, ``"outdoor"``) or a path to a plate TOML file.
-
-    Returns:
-        The validated plate.
-
-    Raises:
-        ConfigError: naming the file and the key, for an unknown name or an invalid file.
-    """
+    """A shipped plate (``"studio"``, ``"outdoor"``) or a plate TOML file by path, through :func:`synthcap.assets.load`."""
     return assets.load("plates", name_or_path)
 
 

@@ -249,18 +249,8 @@ def preset_from_table(data: dict[str, Any], path: Path) -> DetectorConfig:
 
 
 def load_detector_config(name_or_path: str | Path) -> DetectorConfig:
-    """A detector preset, through :func:`synthcap.assets.load`.
-
-    Args:
-        name_or_path: a shipped preset's name (``"perfect"``, ``"openpose_like"``, ``"noisy"``,
-            ``"realistic"``) or a path to a detector TOML file.
-
-    Returns:
-        The validated config (``name`` defaults to the file stem).
-
-    Raises:
-        ConfigError: naming the file and the dotted key, for an unknown name or an invalid file.
-    """
+    """A shipped preset (``"perfect"``, ``"openpose_like"``, ``"noisy"``, ``"realistic"``) or a
+    detector TOML file by path, through :func:`synthcap.assets.load` (``name``: the file stem)."""
     return assets.load("detectors", name_or_path)
 
 
