@@ -10,11 +10,13 @@
 #      data seeds shifted by 1000 K and the training seed K) to OUT/seedK/configs
 #   1. generate the train, validation and test takes (dataset_train/val/test.toml)
 #   2. fit the IMU solve's PCA pose prior on the train takes; solve the IMUs of all takes
-#   3. train the stages: PVH convnets (2-channel, matte-only, semantic-only), vision LSTM on the
-#      2-channel net, Tri-CPM-LSTM, raw IMU-LSTM, solved IMU-LSTM, dense fusion (with the residual
-#      on the streams' average, and the paper's plain layer); each logs its val MPJPE
+#   3. train the stages the rows of training/benchmark/rows.toml name (and their [inputs]), in waves
+#      (OUT/seedK/plan.tsv, from scripts/benchmark_configs.py --plan): PVH convnets (2-channel,
+#      matte-only, semantic-only), vision LSTM on the 2-channel net, Tri-CPM-LSTM, raw IMU-LSTM,
+#      solved IMU-LSTM, dense fusion (a correction of a learnt mix of the streams, and the paper's
+#      plain layer); each logs its val MPJPE
 #   4. predict every row on the test takes (predict-rows: a take at a time, the numbers of the
-#      frame-by-frame `synthcap infer`)
+#      frame-by-frame `synthcap infer`; one run per stage, its rows of the manifest)
 #   5. evaluate all rows: OUT/seedK/eval/table.md (Table 6 layout, per joint, PA-MPJPE), table.csv,
 #      per_take.csv, plots/<take>.png (per-frame error), overlays/
 # Then OUT/summary.md (and .csv): mean, sd and range over the seeds finished so far
@@ -76,15 +78,21 @@ train_stages() {  # train_stages STAGE...: train the stages, TRAIN_JOBS at a tim
     done
     for pid in "${pids[@]}"; do wait "$pid"; done
 }
-ckpt() { echo "$OUT/train/$1/checkpoints/last.pt"; }
+
+plan() {  # plan KIND: the lines of OUT/plan.tsv of KIND (train / predict / evaluate), less the kind
+    local line
+    while IFS= read -r line; do if [[ $line == "$1"$'\t'* ]]; then echo "${line#*$'\t'}"; fi; done < "$OUT/plan.tsv"
+}
 
 run_seed() {  # run_seed K: the whole benchmark of seed K, in OUT=BASE/seedK
     OUT="$BASE/seed$1"
     CFG="$OUT/configs"
     TEST="$OUT/data/test"
-    PRED="$OUT/predictions"
-    mkdir -p "$OUT" "$PRED" "$OUT/logs"
-    "$PYTHON" scripts/benchmark_configs.py --seed "$1" --out "$CFG" "${TINY[@]}" > /dev/null
+    local -a lines fields
+    local line
+    mkdir -p "$OUT" "$OUT/predictions" "$OUT/logs"
+    # the configs of seed K, and what to train, predict and evaluate (training/benchmark/rows.toml)
+    "$PYTHON" scripts/benchmark_configs.py --seed "$1" --out "$CFG" "${TINY[@]}" --plan "$OUT" > "$OUT/plan.tsv"
     step generate_train "$SYNTHCAP" generate "$CFG/dataset_train.toml" --out "$OUT/data/train" --workers 2
     step generate_val "$SYNTHCAP" generate "$CFG/dataset_val.toml" --out "$OUT/data/val" --workers 2
     step generate_test "$SYNTHCAP" generate "$CFG/dataset_test.toml" --out "$TEST" --workers 2
@@ -94,37 +102,20 @@ run_seed() {  # run_seed K: the whole benchmark of seed K, in OUT=BASE/seedK
     step solve_val "$SYNTHCAP" solve-imu "$OUT/data/val" --out "$OUT/solve/solved" --prior "$OUT/solve/prior.npz"
     step solve_test "$SYNTHCAP" solve-imu "$TEST" --out "$OUT/solve/solved" --prior "$OUT/solve/prior.npz"
 
-    # independent stages first; the vision LSTM needs the 2-channel convnet, fusion needs both LSTMs
-    train_stages pvh_net_all pvh_net_matte pvh_net_semantic lstm_tri_cpm lstm_imu_raw lstm_imu_solved
-    train_stages lstm_vision
-    train_stages fusion fusion_plain
+    # in waves: a stage after the stages its [inputs] read (the vision LSTM after the 2-channel convnet, ...)
+    mapfile -t lines < <(plan train)
+    for line in "${lines[@]}"; do IFS=$'\t' read -r -a fields <<< "$line"; train_stages "${fields[@]}"; done
 
-    once "$PRED/tri_cpm_lstm.npz" "$(ckpt lstm_tri_cpm)" predict_tri_cpm_lstm \
-        "$SYNTHCAP" predict-rows "$TEST" --checkpoint "$(ckpt lstm_tri_cpm)" --out "$PRED/tri_cpm_lstm.npz"
-    once "$PRED/pvh_matte.npz" "$(ckpt pvh_net_matte)" predict_pvh_matte \
-        "$SYNTHCAP" predict-rows "$TEST" --checkpoint "$(ckpt pvh_net_matte)" --rows PVH --out "$PRED/pvh_matte.npz"
-    once "$PRED/pvh_semantic.npz" "$(ckpt pvh_net_semantic)" predict_pvh_semantic \
-        "$SYNTHCAP" predict-rows "$TEST" --checkpoint "$(ckpt pvh_net_semantic)" --rows PVH --out "$PRED/pvh_semantic.npz"
-    once "$PRED/imu_lstm_raw.npz" "$(ckpt lstm_imu_raw)" predict_imu_lstm_raw \
-        "$SYNTHCAP" predict-rows "$TEST" --checkpoint "$(ckpt lstm_imu_raw)" --rows IMU-LSTM --out "$PRED/imu_lstm_raw.npz"
-    # the fusion checkpoint gives PVH, PVH-LSTM, Solved IMU, IMU-LSTM, Averaged and Dense fusion: fusion_<row>.npz
-    once "$PRED/fusion_dense_fusion.npz" "$(ckpt fusion)" predict_fusion \
-        "$SYNTHCAP" predict-rows "$TEST" --checkpoint "$(ckpt fusion)" --out "$PRED/fusion.npz"
-    once "$PRED/fusion_plain.npz" "$(ckpt fusion_plain)" predict_fusion_plain \
-        "$SYNTHCAP" predict-rows "$TEST" --checkpoint "$(ckpt fusion_plain)" --rows "Dense fusion" --out "$PRED/fusion_plain.npz"
+    # one predict-rows per stage (STAGE CHECKPOINT OUT LAST ROW...), kept while LAST is newer than CHECKPOINT
+    mapfile -t lines < <(plan predict)
+    for line in "${lines[@]}"; do
+        IFS=$'\t' read -r -a fields <<< "$line"
+        once "${fields[3]}" "${fields[1]}" "predict_${fields[0]}" \
+            "$SYNTHCAP" predict-rows "$TEST" --checkpoint "${fields[1]}" --out "${fields[2]}" --rows "${fields[@]:4}"
+    done
 
-    step evaluate "$SYNTHCAP" evaluate "$TEST" --out "$OUT/eval" --unseen-subjects heavy --predictions \
-        "Tri-CPM-LSTM=$PRED/tri_cpm_lstm.npz" \
-        "PVH (matte only)=$PRED/pvh_matte.npz" \
-        "PVH (semantic only)=$PRED/pvh_semantic.npz" \
-        "PVH (2 channels)=$PRED/fusion_pvh.npz" \
-        "PVH-LSTM (2 channels)=$PRED/fusion_pvh_lstm.npz" \
-        "Raw IMU-LSTM=$PRED/imu_lstm_raw.npz" \
-        "Solved IMU=$PRED/fusion_solved_imu.npz" \
-        "Solved IMU-LSTM=$PRED/fusion_imu_lstm.npz" \
-        "Averaged fusion=$PRED/fusion_averaged_fusion.npz" \
-        "Dense fusion=$PRED/fusion_dense_fusion.npz" \
-        "Dense fusion (plain)=$PRED/fusion_plain.npz"
+    IFS=$'\t' read -r -a fields <<< "$(plan evaluate)"
+    step evaluate "$SYNTHCAP" evaluate "$TEST" --out "$OUT/eval" "${fields[@]}"
 
     echo "== seed $1: wall time per step (s), this run and earlier ones: $OUT/times.tsv"
     cat "$OUT/times.tsv"
