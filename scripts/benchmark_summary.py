@@ -5,7 +5,8 @@
 Reads each seed's ``table.csv`` (rows = methods, MPJPE mm per column) and writes, per row and
 column, the mean over the seeds, the sample standard deviation and the range, as Markdown
 (``--out``) and CSV beside it. A row missing from some seed's table is averaged over the
-seeds that have it, and the seed count says so.
+seeds that have it, and the seed count says so. :func:`read_summary` reads such a CSV back
+(scripts/benchmark_table.py: the README table from a summary or a recorded run).
 """
 
 from __future__ import annotations
@@ -35,6 +36,31 @@ def read_table(path: Path) -> tuple[list[str], dict[str, dict[str, float]]]:
         except ValueError as exc:
             raise SystemExit(f"{path}:{line}: {exc}") from None
     return columns, out
+
+
+def read_summary(path: Path) -> list[dict[str, object]]:
+    """The :func:`summarise` entries of a CSV :func:`to_csv` wrote (rows and columns in its order).
+
+    Raises:
+        SystemExit: a file that cannot be read, a header other than ``to_csv``'s, or a bad line
+            (naming the file and the line).
+    """
+    try:
+        with path.open(newline="") as f:
+            lines = list(csv.reader(f))
+    except OSError as exc:
+        raise SystemExit(f"{path}: cannot read ({exc})") from None
+    if not lines or lines[0] != CSV_HEADER:
+        raise SystemExit(f"{path}: not a benchmark summary (header {','.join(CSV_HEADER)} expected)")
+    entries: dict[str, dict[str, dict[str, float]]] = {}
+    for number, line in enumerate(lines[1:], start=2):
+        try:
+            row, col, n, *stats = line
+            cell = {"n": int(n), **{k: float(v) for k, v in zip(("mean", "sd", "min", "max"), stats, strict=True)}}
+        except ValueError as exc:
+            raise SystemExit(f"{path}:{number}: {exc}") from None
+        entries.setdefault(row, {})[col] = cell
+    return [{"row": row, "cells": cells} for row, cells in entries.items()]
 
 
 def summarise(tables: list[dict[str, dict[str, float]]], columns: list[str]) -> list[dict[str, object]]:
@@ -72,8 +98,11 @@ def to_markdown(summary: list[dict[str, object]], columns: list[str], seeds: int
     return "\n".join(lines) + "\n"
 
 
+CSV_HEADER = ["method", "column", "n", "mean", "sd", "min", "max"]
+
+
 def to_csv(summary: list[dict[str, object]], columns: list[str]) -> str:
-    lines = ["method,column,n,mean,sd,min,max"]
+    lines = [",".join(CSV_HEADER)]
     for entry in summary:
         for col in columns:
             c = entry["cells"].get(col)

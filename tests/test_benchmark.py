@@ -5,7 +5,10 @@ stage, the stage-input validation, the solved-IMU files and the fitted pose prio
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import os
+import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +19,9 @@ from synthcap.baselines.tri_cpm import TriCpmConfig, tri_cpm_predictions, tri_cp
 from synthcap.data.hdf5_take import open_take, write_take
 from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 from synthcap.errors import ConfigError, InputFormatError
+from synthcap.eval.benchmark_rows import (
+    evaluate_args, load_manifest, predict_steps, prediction_files, train_waves, trained_stages,
+)
 from synthcap.models.config import stage_config_from_dict
 from synthcap.motion.joint_sets import TC17
 from synthcap.training import Trainer, build_task, checkpoint_path, load_model, run_stage
@@ -161,14 +167,26 @@ def test_write_solved_dir_round_trip_and_resume(take, tmp_path):
 
 
 # ---------------------------------------------------------------------------- the recipe, tiny
-RECIPE = Path(__file__).resolve().parents[1] / "training" / "benchmark"
-STAGES = ("pvh_net_all", "pvh_net_matte", "pvh_net_semantic", "lstm_vision", "lstm_tri_cpm", "lstm_imu_raw",
-          "lstm_imu_solved", "fusion", "fusion_plain")
+REPO = Path(__file__).resolve().parents[1]
+RECIPE = REPO / "training" / "benchmark"
+MANIFEST = load_manifest(RECIPE / "rows.toml")
+
+
+def _script(name: str):
+    """A module of scripts/ (which import each other by name, as when run from there)."""
+    scripts = str(REPO / "scripts")
+    if scripts not in sys.path:
+        sys.path.insert(0, scripts)
+    spec = importlib.util.spec_from_file_location(name, REPO / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def test_the_recipe_runs_end_to_end_on_a_tiny_take(take, tmp_path):
-    """scripts/synthetic_benchmark.sh's steps with its stage configs, one optimiser step each,
-    on the tiny take as train, validation and test set: every row comes out and is evaluated."""
+    """scripts/synthetic_benchmark.sh's steps as the manifest plans them, with its stage configs, one
+    optimiser step each, on the tiny take as train, validation and test set: every row of the manifest
+    comes out, is evaluated, and reaches the README table."""
     from synthcap.eval.evaluate import EvalConfig, evaluate_folder
     from synthcap.eval.predict_rows import predict_rows
     from synthcap.models.config import load_stage_config
@@ -181,22 +199,176 @@ def test_the_recipe_runs_end_to_end_on_a_tiny_take(take, tmp_path):
         (tmp_path / "data" / split / take.name).symlink_to(take)
     prior = write_prior(tmp_path / "data" / "train", tmp_path / "solve" / "prior.npz")
     write_solved_dir(tmp_path / "data" / "train", tmp_path / "solve" / "solved", TakeSolveConfig(prior=str(prior)))
-    for stage in STAGES:
+    for stage in (s for wave in train_waves(MANIFEST) for s in wave):
         config = load_stage_config(str(RECIPE / f"{stage}.toml"), str(tmp_path))
         config = dataclasses.replace(config, log=dataclasses.replace(config.log, progress=False, checkpoint_every=0))
         run_stage(config, steps=1, device="cpu")
-    rows = {}
-    for stage, wanted in (("lstm_tri_cpm", None), ("pvh_net_matte", ["PVH"]), ("lstm_imu_raw", ["IMU-LSTM"]),
-                          ("fusion", None), ("fusion_plain", ["Dense fusion"])):
-        for row, per_take in predict_rows(tmp_path / "data" / "test", checkpoint_path(tmp_path / "train" / stage),
-                                          wanted).items():
-            rows[f"{stage}/{row}"] = write_predictions(tmp_path / "pred" / f"{len(rows)}.npz", per_take)
-    assert len(rows) == 10 and "fusion/Dense fusion" in rows and "lstm_tri_cpm/Tri-CPM-LSTM" in rows
+    pred = tmp_path / "predictions"
+    for step in predict_steps(MANIFEST):
+        per_row = predict_rows(tmp_path / "data" / "test", checkpoint_path(tmp_path / "train" / step.stage), step.outputs)
+        assert tuple(per_row) == step.outputs
+        for row, path in prediction_files(step, pred).items():
+            write_predictions(path, per_row[row])
+    args = evaluate_args(MANIFEST, pred)
+    assert args[:args.index("--predictions")] == ["--unseen-subjects", "heavy"]
+    files = dict(a.split("=", 1) for a in args[args.index("--predictions") + 1:])
     evaluation = evaluate_folder(tmp_path / "data" / "test", tmp_path / "eval",
-                                 EvalConfig(predictions=rows, overlay_frames=()))
+                                 EvalConfig(predictions=files, overlay_frames=()))
     means = {r.method: r.errors.mean() for r in evaluation.results}
-    assert len(means) == 11 and all(np.isfinite(v) for v in means.values()), means
-    assert (tmp_path / "eval" / "table.md").read_text().count("fusion/") >= 6
+    assert list(means) == [row.method for row in MANIFEST.rows] and all(np.isfinite(v) for v in means.values())
+    # the README table of this seed folder: the evaluated means, each val stage's logged val MPJPE
+    table = _script("benchmark_table")
+    summary = table.run_summary(MANIFEST, [tmp_path])
+    for row in MANIFEST.rows:
+        assert summary[row.method]["Mean"]["mean"] == pytest.approx(means[row.method], abs=0.006)
+        if row.val:
+            logged = load_model(checkpoint_path(tmp_path / "train" / row.val)).checkpoint["metrics"]["val/mpjpe_mm"]
+            assert summary[row.method]["val"]["mean"] == pytest.approx(logged, abs=0.006)
+        else:
+            assert "val" not in summary[row.method]
+    markdown = table.readme_table(MANIFEST, summary)
+    assert markdown.count("\n") == 2 + 6 and all(f"| {row.readme_label} | " in markdown for row in MANIFEST.rows)
+
+
+# ---------------------------------------------------------------------------- the manifest
+def test_the_manifest_names_existing_stages_and_every_stage_config_is_trained():
+    from synthcap.eval.evaluate import TRI_CPM
+    from synthcap.eval.tri_cpm_lstm import TRI_CPM_LSTM
+    from synthcap.eval import benchmark_rows
+    from synthcap.models.config import load_stage_config
+
+    assert (benchmark_rows.EVALUATE_OWN, benchmark_rows.TRI_CPM_LSTM) == (TRI_CPM, TRI_CPM_LSTM)
+    waves = train_waves(MANIFEST)
+    trained = [s for wave in waves for s in wave]
+    stage_files = {p.stem for p in RECIPE.glob("*.toml") if p.stem != "rows" and not p.stem.startswith("dataset_")}
+    assert sorted(trained) == sorted(stage_files) and len(trained) == len(set(trained))  # no stage config left out
+    done: set[str] = set()
+    for wave in waves:  # every stage's inputs are trained in an earlier wave
+        for stage in wave:
+            config = load_stage_config(str(RECIPE / f"{stage}.toml"))
+            assert config.out_dir == f"train/{stage}"
+            for ckpt in dataclasses.asdict(config.inputs).values():
+                assert not ckpt or Path(ckpt).parent.parent.name in done, (stage, ckpt)
+        done |= set(wave)
+    assert [row.method for row in MANIFEST.rows if not row.stage] == [TRI_CPM]
+    assert {row.group for row in MANIFEST.rows} == {"vision", "inertial"} and set(trained_stages(MANIFEST)) <= done
+
+
+def test_the_script_takes_its_rows_and_stages_from_the_manifest(tmp_path):
+    """No row, stage or predictions file is named in scripts/synthetic_benchmark.sh: it runs the plan
+    benchmark_configs.py --plan prints from the manifest."""
+    script = (REPO / "scripts" / "synthetic_benchmark.sh").read_text()
+    code = "\n".join(line for line in script.splitlines() if not line.lstrip().startswith("#"))
+    for row in MANIFEST.rows:
+        assert f'"{row.method}' not in code and f"={row.method}" not in code, row.method
+    for stage in trained_stages(MANIFEST):
+        assert stage not in code, stage
+    assert 'benchmark_configs.py --seed "$1" --out "$CFG" "${TINY[@]}" --plan "$OUT"' in code
+    configs = _script("benchmark_configs")
+    configs.write_configs(tmp_path / "configs", 0)
+    lines = [line.split("\t") for line in configs.plan_lines(MANIFEST, tmp_path / "configs", tmp_path)]
+    assert [line[1:] for line in lines if line[0] == "train"] == [list(w) for w in train_waves(MANIFEST)]
+    predict = [line[1:] for line in lines if line[0] == "predict"]
+    assert [(p[0], tuple(p[4:])) for p in predict] == [(s.stage, s.outputs) for s in predict_steps(MANIFEST)]
+    fusion = next(p for p in predict if p[0] == "fusion")
+    assert fusion[1:4] == [str(tmp_path / "train/fusion/checkpoints/last.pt"), str(tmp_path / "predictions/fusion.npz"),
+                           str(tmp_path / "predictions/fusion_dense_fusion.npz")]  # LAST: predict-rows' last file
+    [evaluate] = [line[1:] for line in lines if line[0] == "evaluate"]
+    assert evaluate == evaluate_args(MANIFEST, tmp_path / "predictions")
+    assert "Dense fusion (plain)=" + str(tmp_path / "predictions/fusion_plain.npz") in evaluate
+
+
+def _recipe_copy(tmp_path: Path, extra: str = "", edit=lambda text: text) -> Path:
+    recipe = tmp_path / "recipe"
+    recipe.mkdir()
+    for path in RECIPE.glob("*.toml"):
+        shutil.copy(path, recipe / path.name)
+    (recipe / "rows.toml").write_text(edit((RECIPE / "rows.toml").read_text()) + extra)
+    return recipe / "rows.toml"
+
+
+def test_adding_a_row_is_one_entry(tmp_path):
+    table = _script("benchmark_table")
+    manifest = load_manifest(_recipe_copy(tmp_path, extra='''
+[[rows]]
+method = "PVH-LSTM (plain fusion's)"
+stage = "fusion_plain"
+output = "PVH-LSTM"
+group = "vision"
+'''))
+    assert train_waves(manifest) == train_waves(MANIFEST)
+    steps = {s.stage: s for s in predict_steps(manifest)}
+    assert steps["fusion_plain"].outputs == ("PVH-LSTM", "Dense fusion")
+    args = evaluate_args(manifest, tmp_path)
+    assert args[-1] == f"PVH-LSTM (plain fusion's)={tmp_path / 'fusion_plain_pvh_lstm.npz'}"
+    assert f"Dense fusion (plain)={tmp_path / 'fusion_plain_dense_fusion.npz'}" in args  # predict-rows' names
+    markdown = table.readme_table(manifest, {})
+    assert markdown.count("\n") == 2 + 7 and "| PVH-LSTM (plain fusion's) | | | | | | |" in markdown
+    # a row of a new stage: the entry and the stage's config; trained in the wave after its inputs
+    recipe = manifest.recipe
+    config = (recipe / "lstm_vision.toml").read_text().replace("train/lstm_vision", "train/lstm_vision_matte")
+    (recipe / "lstm_vision_matte.toml").write_text(config.replace("train/pvh_net_all/", "train/pvh_net_matte/"))
+    with (recipe / "rows.toml").open("a") as f:
+        f.write('''
+[[rows]]
+method = "PVH-LSTM (matte only)"
+stage = "lstm_vision_matte"
+output = "PVH-LSTM"
+val = "lstm_vision_matte"
+group = "vision"
+''')
+    waves = train_waves(load_manifest(recipe / "rows.toml"))
+    assert waves[0] == train_waves(MANIFEST)[0] and waves[1] == ("lstm_vision", "lstm_vision_matte")
+
+
+@pytest.mark.parametrize("edit, extra, message", [
+    (lambda t: t.replace('stage = "pvh_net_matte"', 'stagee = "pvh_net_matte"'), "",
+     r"rows.toml: unknown key\(s\) rows\[2\].stagee"),
+    (lambda t: t.replace('stage = "pvh_net_matte"', 'stage = "pvh_net_mate"'), "",
+     r"rows.toml: rows\[2\].stage: no stage config .*pvh_net_mate.toml"),
+    (lambda t: t.replace('val = "lstm_vision"', 'val = 3'), "", r"rows.toml: rows\[5\].val must be a string"),
+    (lambda t: t.replace('output = "PVH-LSTM"', 'output = "PVH LSTM"'), "", r"rows\[5\].output: expected one of"),
+    (lambda t: t, '[[rows]]\nmethod = "Dense fusion"\nstage = "fusion"\noutput = "Dense fusion"\ngroup = "x"\n',
+     r"rows\[12\].method: 'Dense fusion' is already a row"),
+    (lambda t: t, '[[rows]]\nmethod = "Tri-CPM 2"\ngroup = "x"\n', r"rows\[12\].stage: needed"),
+    (lambda t: t.replace('method = "Tri-CPM"\ngroup = "vision"', 'method = "Tri-CPM"'), "", r"rows\[0\].group: empty"),
+])
+def test_a_bad_manifest_names_the_file_and_the_key(tmp_path, edit, extra, message):
+    path = _recipe_copy(tmp_path, extra, edit)
+    assert edit((RECIPE / "rows.toml").read_text()) != (RECIPE / "rows.toml").read_text() or extra
+    with pytest.raises(ConfigError, match=message):
+        load_manifest(path)
+
+
+def test_a_stage_whose_inputs_no_stage_writes_is_refused(tmp_path):
+    path = _recipe_copy(tmp_path)
+    fusion = path.parent / "fusion.toml"
+    fusion.write_text(fusion.read_text().replace("train/lstm_vision/", "train/lstm_visio/"))
+    with pytest.raises(ConfigError, match=r"fusion.toml: inputs.lstm_vision = 'train/lstm_visio/checkpoints/last.pt'"):
+        load_manifest(path)
+    fusion.write_text(fusion.read_text().replace("train/lstm_visio/", "train/lstm_vision/"))
+    vision = path.parent / "lstm_vision.toml"
+    vision.write_text(vision.read_text().replace("train/pvh_net_all/", "train/fusion/"))
+    with pytest.raises(ConfigError, match="form a cycle"):
+        load_manifest(path)
+    vision.write_text(vision.read_text().replace('out_dir = "train/lstm_vision"', 'out_dir = "train/vision"'))
+    with pytest.raises(ConfigError, match="out_dir must be 'train/lstm_vision'"):
+        load_manifest(path)
+
+
+def test_the_readme_table_is_the_generators_output_of_the_recorded_runs():
+    """README's synthetic-benchmark table is scripts/benchmark_table.py's output of the recorded
+    runs' numbers (training/benchmark/results), with the command beside it."""
+    table = _script("benchmark_table")
+    results = RECIPE / "results"
+    summary = table.run_summary(MANIFEST, [results / "2026-12-18.csv"])
+    earlier = table.run_summary(MANIFEST, [results / "2026-12-13.csv"])
+    markdown = table.readme_table(MANIFEST, summary, earlier)
+    readme = (REPO / "README.md").read_text()
+    assert markdown in readme
+    assert ("scripts/benchmark_table.py training/benchmark/results/2026-12-18.csv "
+            "--earlier training/benchmark/results/2026-12-13.csv") in readme
+    assert "| Dense fusion | **26.6** (25.8) | **15.5** |" in markdown
 
 
 # ---------------------------------------------------------------------------- the paper chain
@@ -235,23 +407,13 @@ def test_the_paper_chain_is_the_papers_and_reads_what_its_recipe_makes():
 
 
 # ---------------------------------------------------------------------------- seeds
-def _script(name: str):
-    import importlib.util
-
-    path = Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_benchmark_configs_of_a_seed_shift_every_seed(tmp_path, monkeypatch):
     from synthcap.synth.generate_config import load_config, plan_takes
     from synthcap.models.config import load_stage_config
 
     monkeypatch.chdir(Path(__file__).resolve().parents[1])
     configs = _script("benchmark_configs")
-    base = {p.stem: p for p in configs.RECIPE.glob("*.toml")}
+    base = {p.stem: p for p in configs.RECIPE.glob("*.toml") if p != configs.MANIFEST}
     written = {p.stem: p for p in configs.write_configs(tmp_path / "s2", 2)}
     assert set(written) == set(base)
     for name, path in written.items():

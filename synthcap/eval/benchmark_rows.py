@@ -208,12 +208,13 @@ def _inputs(recipe: Path, stage: str) -> tuple[str, ...]:
 
 
 def predict_steps(manifest: Manifest) -> list[PredictStep]:
-    """One predict-rows run per row stage (first-seen order), asking for its rows' outputs."""
-    outputs: dict[str, list[str]] = {}
+    """One predict-rows run per row stage (first-seen order), asking for its rows' outputs in the
+    pipeline's order (the order predict-rows writes them in: the last is the run's last file)."""
+    outputs: dict[str, set[str]] = {}
     for row in manifest.rows:
-        if row.stage and row.output not in outputs.setdefault(row.stage, []):
-            outputs[row.stage].append(row.output)
-    return [PredictStep(stage, tuple(rows)) for stage, rows in outputs.items()]
+        if row.stage:
+            outputs.setdefault(row.stage, set()).add(row.output)
+    return [PredictStep(stage, tuple(r for r in OUTPUTS if r in rows)) for stage, rows in outputs.items()]
 
 
 def prediction_files(step: PredictStep, predictions: Path) -> dict[str, Path]:
