@@ -66,6 +66,7 @@ def _first_motions(text: str, n: int) -> str:
 
 
 def data_config(path: Path, seed: int, tiny: bool) -> str:
+    """The text of data config ``path`` for benchmark seed ``seed`` (top-level seed + 1000 seed; ``tiny``: the smoke variant)."""
     text = path.read_text()
     text = _set(text, "seed", str(_top_seed(text, path) + SEED_STRIDE * seed), path, first_only=True)
     if tiny:
@@ -77,6 +78,7 @@ def data_config(path: Path, seed: int, tiny: bool) -> str:
 
 
 def stage_config(path: Path, seed: int, tiny: bool) -> str:
+    """The text of stage config ``path`` for benchmark seed ``seed`` (training seed = seed; ``tiny``: 2 steps)."""
     text = _set(path.read_text(), "seed", str(seed), path, first_only=True)
     if tiny:
         text = _set(text, "steps", str(TINY_STEPS), path)

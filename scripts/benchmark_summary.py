@@ -83,6 +83,7 @@ def summarise(tables: list[dict[str, dict[str, float]]], columns: list[str]) -> 
 
 
 def to_markdown(summary: list[dict[str, object]], columns: list[str], seeds: int) -> str:
+    """The summary as Markdown: ``mean +- sd [min-max]`` per cell, ``(n=K)`` where fewer than ``seeds`` had it."""
     lines = [f"MPJPE (mm) over {seeds} seeds: mean +- sd [min-max]", "",
              "| method | " + " | ".join(columns) + " |", "|---|" + "---:|" * len(columns)]
     for entry in summary:
@@ -102,6 +103,7 @@ CSV_HEADER = ["method", "column", "n", "mean", "sd", "min", "max"]
 
 
 def to_csv(summary: list[dict[str, object]], columns: list[str]) -> str:
+    """The summary as CSV (:data:`CSV_HEADER`; one line per row and column, mm to 2 decimals)."""
     lines = [",".join(CSV_HEADER)]
     for entry in summary:
         for col in columns:

@@ -45,14 +45,35 @@ def seed_folders(run: Path) -> list[Path]:
 
 
 def val_mpjpe(manifest: Manifest, seed: Path, stage: str) -> float | None:
-    """The validation MPJPE (mm) ``stage``'s checkpoint in ``seed`` logged (None: not logged)."""
+    """The validation MPJPE of one stage of one seed.
+
+    Args:
+        manifest: the benchmark manifest (the stage configs beside it).
+        seed: the seed's output folder (``OUT/seedK``).
+        stage: the stage's name.
+
+    Returns:
+        ``val/mpjpe_mm`` of ``seed/train/<stage>/checkpoints/last.pt`` (mm), None if it logged none.
+
+    Raises:
+        InputFormatError: no checkpoint there, or one of another stage.
+    """
     config = recipe_stage(manifest.recipe, stage, root=seed)
     state = stage_checkpoint(str(checkpoint_path(config.out_dir)), config.stage)
     return state["metrics"].get("val/mpjpe_mm")
 
 
 def seed_results(manifest: Manifest, seed: Path) -> dict[str, dict[str, float]]:
-    """``method -> {"Mean": test MPJPE mm, "val": val MPJPE mm}`` of one seed folder (cells it lacks left out)."""
+    """The numbers of one seed folder.
+
+    Args:
+        manifest: the benchmark manifest.
+        seed: the seed's output folder (``eval/table.csv``, ``train/<stage>/checkpoints``).
+
+    Returns:
+        ``method -> {"Mean": test MPJPE mm, "val": val MPJPE mm}`` per manifest row (cells the
+        seed lacks left out).
+    """
     _, table = read_table(seed / "eval" / "table.csv")
     out = {}
     for row in manifest.rows:
@@ -65,7 +86,15 @@ def seed_results(manifest: Manifest, seed: Path) -> dict[str, dict[str, float]]:
 
 
 def run_summary(manifest: Manifest, runs: list[Path]) -> Summary:
-    """The numbers of ``runs`` (one summary CSV, or seed / benchmark folders), per row and column."""
+    """The numbers of one run.
+
+    Args:
+        manifest: the benchmark manifest.
+        runs: one summary CSV, or seed / benchmark folders (all their seeds pooled).
+
+    Returns:
+        ``method -> column -> {n, mean, sd, min, max}`` (columns ``Mean`` and ``val``, mm).
+    """
     if len(runs) == 1 and runs[0].suffix == ".csv":
         entries = read_summary(runs[0])
     else:

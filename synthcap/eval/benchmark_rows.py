@@ -139,7 +139,16 @@ def _check_row(row: BenchmarkRow, where: str, recipe: Path, seen: set[str]) -> N
 
 
 def recipe_stage(recipe: Path, stage: str, where: str = "", root: str | Path | None = None) -> StageConfig:
-    """The stage config ``recipe/<stage>.toml`` (relative paths against ``root``, default ``.``).
+    """The stage config ``recipe/<stage>.toml``.
+
+    Args:
+        recipe: the folder of the stage configs.
+        stage: the stage's name (the file's stem).
+        where: the place for the message of a missing file (default: the stage's name).
+        root: the folder the config's relative paths are relative to (None: left relative).
+
+    Returns:
+        The loaded :class:`~synthcap.models.config.StageConfig`.
 
     Raises:
         ConfigError: no such file, an invalid config, or an ``out_dir`` other than ``train/<stage>``.
@@ -155,13 +164,23 @@ def recipe_stage(recipe: Path, stage: str, where: str = "", root: str | Path | N
 
 
 def trained_stages(manifest: Manifest) -> tuple[str, ...]:
-    """The stages the rows name (``stage``, ``val``), in first-seen order."""
+    """The stages the rows name.
+
+    Args:
+        manifest: the benchmark manifest.
+
+    Returns:
+        The rows' ``stage`` and ``val`` names, each once, in first-seen order (not their upstream).
+    """
     names = [n for row in manifest.rows for n in (row.stage, row.val) if n]
     return tuple(dict.fromkeys(names))
 
 
 def train_waves(manifest: Manifest) -> list[tuple[str, ...]]:
     """The stages to train, in waves: each stage after the stages its ``[inputs]`` checkpoints come from.
+
+    Args:
+        manifest: the benchmark manifest (its folder holds the stage configs).
 
     Returns:
         Stage names per wave (a stage's upstream in earlier waves; within a wave, the rows' order
@@ -208,8 +227,15 @@ def _inputs(recipe: Path, stage: str) -> tuple[str, ...]:
 
 
 def predict_steps(manifest: Manifest) -> list[PredictStep]:
-    """One predict-rows run per row stage (first-seen order), asking for its rows' outputs in the
-    pipeline's order (the order predict-rows writes them in: the last is the run's last file)."""
+    """The predict-rows runs of the rows.
+
+    Args:
+        manifest: the benchmark manifest.
+
+    Returns:
+        One step per row stage (first-seen order) with its rows' outputs in the pipeline's order
+        (the order predict-rows writes them in: the last is the run's last file).
+    """
     outputs: dict[str, set[str]] = {}
     for row in manifest.rows:
         if row.stage:
@@ -218,13 +244,30 @@ def predict_steps(manifest: Manifest) -> list[PredictStep]:
 
 
 def prediction_files(step: PredictStep, predictions: Path) -> dict[str, Path]:
-    """``output -> file`` that ``predict-rows --rows <outputs> --out predictions/<stage>.npz`` writes."""
+    """The files of one predict-rows run.
+
+    Args:
+        step: the run.
+        predictions: the predictions folder (``OUT/seedK/predictions``).
+
+    Returns:
+        ``output -> file`` that ``predict-rows --rows <outputs> --out predictions/<stage>.npz``
+        writes (one output: that file; several: ``<stage>_<row slug>.npz``).
+    """
     return output_paths(predictions / f"{step.stage}.npz", step.outputs)
 
 
 def evaluate_args(manifest: Manifest, predictions: Path) -> list[str]:
-    """``synthcap evaluate``'s options after TAKES and ``--out``: the manifest's ``[evaluate]
-    options`` and ``--predictions METHOD=FILE`` for every row with a stage, in the rows' order."""
+    """``synthcap evaluate``'s arguments after TAKES and ``--out``.
+
+    Args:
+        manifest: the benchmark manifest.
+        predictions: the predictions folder the predict steps wrote to.
+
+    Returns:
+        The manifest's ``[evaluate] options``, then ``--predictions`` and ``METHOD=FILE`` for every
+        row with a stage, in the rows' order (evaluate's own Tri-CPM comes first in its tables).
+    """
     files = {s.stage: prediction_files(s, predictions) for s in predict_steps(manifest)}
     pairs = [f"{row.method}={files[row.stage][row.output]}" for row in manifest.rows if row.stage]
     return [*manifest.evaluate_options, "--predictions", *pairs]
