@@ -220,10 +220,10 @@ def test_the_recipe_runs_end_to_end_on_a_tiny_take(take, tmp_path):
     table = _script("benchmark_table")
     summary = table.run_summary(MANIFEST, [tmp_path])
     for row in MANIFEST.rows:
-        assert summary[row.method]["Mean"]["mean"] == pytest.approx(means[row.method], abs=0.006)
+        assert summary[row.method]["Mean"]["mean"] == pytest.approx(means[row.method], abs=0.05)  # table.csv: 0.1 mm
         if row.val:
             logged = load_model(checkpoint_path(tmp_path / "train" / row.val)).checkpoint["metrics"]["val/mpjpe_mm"]
-            assert summary[row.method]["val"]["mean"] == pytest.approx(logged, abs=0.006)
+            assert summary[row.method]["val"]["mean"] == pytest.approx(logged)
         else:
             assert "val" not in summary[row.method]
     markdown = table.readme_table(MANIFEST, summary)
