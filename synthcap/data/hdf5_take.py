@@ -6,7 +6,9 @@ The schema (version :data:`SCHEMA_VERSION`) is documented in ``docs/dataset.md``
   ``fps``, ``num_frames``, ``num_views``, ``motion_type``, ``subject``, JSON strings
   ``cameras``, ``imu_names``, ``semantic_channels``, ``segment_names``, ``attrs`` (the
   provenance: the full TakeSpec and seed of a synthetic take), ``spec`` and ``seed``, and
-  ``complete`` (True, set last, after every dataset is flushed);
+  ``complete`` (True, set last, after every dataset is flushed); a synthetic take also has
+  ``inputs`` (JSON: the resolved tables of every asset it was made with) and
+  ``inputs_digest`` (their sha256, :mod:`synthcap.data.provenance`);
 - ``mattes (T, V, H, W)`` uint8 = round(255 matte); ``semantic (T, V, C, H, W)`` uint8 =
   round(255 value) (optional); ``rgb (T, V, H, W, 3)`` uint8 and ``labels (T, V, H, W)`` uint8
   (optional); ``pvh (T, 1 + C, X, Y, Z)`` float16 and ``pvh_centres (T, 3)`` float64 (optional);
@@ -15,7 +17,11 @@ The schema (version :data:`SCHEMA_VERSION`) is documented in ``docs/dataset.md``
   takes store their Vicon frames, which their IMU calibration refers to);
 - ``imu/orientation (T, S, 4)``, ``imu/acceleration``, ``imu/gyro``, ``imu/magnetometer``
   ``(T, S, 3)`` float32, ``imu/valid (T, S)`` bool; ``imu/calibration_ref``,
-  ``imu/calibration_bone (S, 4)`` float64 (absent when the take has no calibration).
+  ``imu/calibration_bone (S, 4)`` float64 (absent when the take has no calibration);
+- ``performer/`` (synthetic takes): the performer's motion as the synthesizer made it
+  (:attr:`~synthcap.data.sample.TakeInfo.performer`): ``root_positions (T, 3)`` float64 m,
+  ``rotations (T, J, 4)`` float64 local wxyz, ``offsets (J, 3)`` float64 m, ``parents (J,)``
+  int64, ``is_end_site (J,)`` bool; attributes ``names`` (JSON), ``fps``, ``name``.
 
 Image datasets are chunked one frame and one view per chunk and gzip-compressed (level 1), so
 random access reads one small chunk; the writer compresses the chunks itself
@@ -45,18 +51,21 @@ import h5py
 import numpy as np
 
 from synthcap.cameras.model import Camera
+from synthcap.data.provenance import canonical_json
 from synthcap.data.sample import Sample, Take, TakeInfo
 from synthcap.data.sparse_deflate import compress_rows
-from synthcap.errors import ConfigError, InputFormatError
+from synthcap.errors import ConfigError, InputFormatError, MotionFormatError
 from synthcap.hdf5_input import check_global_heaps
 from synthcap.imu.readings import ImuCalibration
 from synthcap.motion.joint_sets import TC21
+from synthcap.motion.skeleton import Motion, Skeleton
 from synthcap.vision.voxel_grid import DEFAULT_RESOLUTION, DEFAULT_SIZE, grid_record
 
 FORMAT = "synthcap-take"
 SCHEMA_VERSION = 1
 PARTIAL_SUFFIX = ".partial"
 TAKE_SUFFIX = ".h5"
+INDEX_FILE = "index.json"  # a generated folder's list of takes (synthcap.synth.generate writes it)
 MATTE_SCALE = 1.0 / 255.0
 COMPRESSION = {"compression": "gzip", "compression_opts": 1}
 IMU_FIELDS = ("orientation", "acceleration", "gyro", "magnetometer", "valid")
@@ -68,6 +77,8 @@ IMAGE_ARRAYS: dict[str, tuple[np.dtype, float | None]] = {
     "labels": (np.dtype(np.uint8), None),
 }
 CAMERA_FIELDS = ("name", "fx", "fy", "cx", "cy", "k1", "R", "t", "width", "height")
+PERFORMER_GROUP = "performer"
+INPUTS_KEY = "inputs"  # the input tables: a root attribute of their own, left out of ``attrs``
 
 
 class TakeFileError(InputFormatError):
@@ -149,9 +160,14 @@ class TakeWriter:
         a["imu_names"] = _json(list(info.imu_names))
         a["semantic_channels"] = _json(list(info.semantic_channels))
         a["segment_names"] = _json(list(info.attrs.get("segment_names", ())))
-        a["attrs"] = _json(info.attrs)
+        a["attrs"] = _json({k: v for k, v in info.attrs.items() if k != INPUTS_KEY})
         a["spec"] = _json(info.attrs.get("spec"))
         a["seed"] = int(info.attrs.get("seed", -1))
+        if INPUTS_KEY in info.attrs:
+            a[INPUTS_KEY] = canonical_json(info.attrs[INPUTS_KEY])
+            a["inputs_digest"] = str(info.attrs["inputs_digest"])
+        if info.performer is not None:
+            _write_performer(self.file.create_group(PERFORMER_GROUP), info.performer)
         if info.imu_calibration is not None:
             g = self.file.require_group("imu")
             g.create_dataset("calibration_ref", data=np.asarray(info.imu_calibration.ref, np.float64))
@@ -206,6 +222,37 @@ class TakeWriter:
     def __exit__(self, exc_type, *exc: object) -> None:
         if exc_type is not None or self.tmp.exists():
             self.abort()
+
+
+def _write_performer(g: h5py.Group, motion: Motion) -> None:
+    """The performer's motion into group ``g`` (float64 as is: reads back bit-identical)."""
+    sk = motion.skeleton
+    g.attrs["names"] = _json(list(sk.names))
+    g.attrs["fps"] = float(motion.fps)
+    g.attrs["name"] = str(motion.name)
+    g.create_dataset("parents", data=np.asarray(sk.parents, np.int64))
+    g.create_dataset("offsets", data=np.asarray(sk.offsets, np.float64))
+    g.create_dataset("is_end_site", data=np.asarray(sk.is_end_site, np.bool_))
+    g.create_dataset("root_positions", data=np.asarray(motion.root_positions, np.float64), **COMPRESSION)
+    g.create_dataset("rotations", data=np.asarray(motion.rotations, np.float64), **COMPRESSION)
+
+
+def _read_performer(f: h5py.File, path: Path) -> Motion | None:
+    """The stored performer's motion (None when the take has none); TakeFileError when malformed."""
+    if PERFORMER_GROUP not in f:
+        return None
+    g = f[PERFORMER_GROUP]
+    try:
+        skeleton = Skeleton(tuple(json.loads(g.attrs["names"])), g["parents"][()], g["offsets"][()],
+                            g["is_end_site"][()])
+        motion = Motion(skeleton, g["root_positions"][()], g["rotations"][()], float(g.attrs["fps"]),
+                        str(g.attrs["name"]))
+    except MotionFormatError as exc:
+        raise TakeFileError(f"group {PERFORMER_GROUP}: {exc}", path) from None
+    if motion.num_frames != int(f.attrs["num_frames"]):
+        raise TakeFileError(f"group {PERFORMER_GROUP} has {motion.num_frames} frames, the take "
+                            f"{int(f.attrs['num_frames'])}", path)
+    return motion
 
 
 def quantise(value: np.ndarray) -> np.ndarray:
@@ -375,6 +422,9 @@ def _info(f: h5py.File) -> TakeInfo:
             raise TakeFileError(f"imu/calibration_ref {ref.shape} and _bone {bone.shape} must both be (S, 4)",
                                 Path(f.filename))
         calib = ImuCalibration(ref, bone)
+    attrs = json.loads(a["attrs"])
+    if INPUTS_KEY in a:
+        attrs[INPUTS_KEY] = json.loads(a[INPUTS_KEY])
     return TakeInfo(
         name=str(a["name"]),
         source=str(a["source"]),
@@ -385,7 +435,8 @@ def _info(f: h5py.File) -> TakeInfo:
         semantic_channels=tuple(json.loads(a["semantic_channels"])),
         motion_type=str(a["motion_type"]),
         subject=str(a["subject"]),
-        attrs=json.loads(a["attrs"]),
+        attrs=attrs,
+        performer=_read_performer(f, Path(f.filename)),
     )
 
 
@@ -496,6 +547,33 @@ def take_spec_of(path: str | Path) -> dict[str, Any] | None:
         return json.loads(f.attrs["spec"])
 
 
+def take_inputs_of(path: str | Path) -> dict[str, Any] | None:
+    """What a synthetic take records of what made it (:mod:`synthcap.data.provenance`).
+
+    Args:
+        path: a take file.
+
+    Returns:
+        ``{"inputs": tables, "inputs_digest": hex, "spec": TakeSpec dict, "synthesis_version":
+        int}``, or None for a take without input tables (a real take, or one made by an
+        older synthcap).
+
+    Raises:
+        TakeFileError: the file is not a complete take file, or its tables do not parse.
+    """
+    path = Path(path)
+    check_take_file(path)
+    with h5py.File(path, "r") as f:
+        if INPUTS_KEY not in f.attrs:
+            return None
+        try:
+            attrs = json.loads(f.attrs["attrs"])
+            return {"inputs": json.loads(f.attrs[INPUTS_KEY]), "inputs_digest": str(f.attrs["inputs_digest"]),
+                    "spec": json.loads(f.attrs["spec"]), "synthesis_version": attrs.get("synthesis_version")}
+        except _DAMAGE as exc:
+            raise _damaged(path, exc) from None
+
+
 def take_paths(source: str | Path | Sequence[str | Path]) -> list[Path]:
     """The take files of ``source``: one ``.h5`` file, a list of them, or a generated folder.
 
@@ -524,8 +602,6 @@ def take_paths(source: str | Path | Sequence[str | Path]) -> list[Path]:
 
 
 def _folder_takes(folder: Path) -> list[Path]:
-    from synthcap.synth.generate import INDEX_FILE  # deferred: generate imports this module
-
     if (folder / INDEX_FILE).is_file():
         return _index_takes(folder / INDEX_FILE)
     return [p for p in sorted(folder.glob(f"*{TAKE_SUFFIX}")) if is_complete(p)]

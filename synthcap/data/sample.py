@@ -24,6 +24,7 @@ from synthcap.cameras.model import Camera
 from synthcap.errors import InputFormatError
 from synthcap.imu.readings import ImuCalibration
 from synthcap.motion.joint_sets import IMU_NAMES, JOINT_SETS, TC21
+from synthcap.motion.skeleton import Motion
 
 ROOT_JOINT = "Hips"
 
@@ -44,7 +45,14 @@ class TakeInfo:
         motion_type: label of the motion (``"walk"``, ``"acting"``, ...), for per-type tables.
         subject: performer id (``"S1"``; for synthetic takes the body shape id).
         attrs: provenance: the full generation config and seed (synthetic) or file paths
-            (real). JSON-serialisable.
+            (real). JSON-serialisable. A synthetic take's ``attrs["inputs"]`` holds the
+            resolved tables of everything it was made with and ``attrs["inputs_digest"]``
+            their digest (:mod:`synthcap.data.provenance`).
+        performer: the performer's motion of a synthetic take: its own skeleton (offsets in
+            metres) and its root positions (m, world) and local wxyz rotations at ``fps``,
+            exactly the motion the IMUs were simulated on and the body was posed by (None
+            for real takes, whose performer comes from their ground-truth joint frames, and
+            for synthetic takes made before the take stored it).
     """
 
     name: str
@@ -57,6 +65,7 @@ class TakeInfo:
     motion_type: str = ""
     subject: str = ""
     attrs: dict[str, Any] = field(default_factory=dict)
+    performer: Motion | None = field(default=None, compare=False, repr=False)
 
     @property
     def num_views(self) -> int:

@@ -24,6 +24,11 @@ same whatever order frames are asked in (random access for the environment).
 Ground-truth joints are the TC21 joints of the take's skeleton, world metres (Z up); a TC21
 joint the rig has no counterpart for (no name-table entry, e.g. ``Spine2`` on some rigs)
 is NaN in every frame.
+
+What made the take travels with it: the resolved assets (:mod:`synthcap.synth.take_inputs`)
+as tables with their digest (:func:`input_record`, :mod:`synthcap.data.provenance`), and the
+performer's motion itself (``TakeInfo.performer``), so the solve, the baselines and the
+exports read the take alone and never re-run this module.
 """
 
 from __future__ import annotations
@@ -31,16 +36,41 @@ from __future__ import annotations
 import dataclasses
 import json
 from dataclasses import dataclass
+from pathlib import PurePath
 from typing import Any, Iterator
 
 import mujoco
 import numpy as np
 
-from synthcap.errors import ConfigError
-from synthcap.random_streams import frame_rng, take_rng, take_rngs
-from synthcap.motion.joint_sets import TC17, TC21, NameTableError, find_name_table, gather_tc21
-from synthcap.motion.skeleton import Motion
+from synthcap.body.humanoid import build_humanoid_for_motion
+from synthcap.body.shapes import random_body_shape
+from synthcap.cameras.rigs import random_rig, read_rig
+from synthcap.data.provenance import inputs_digest
 from synthcap.data.sample import Sample, TakeInfo
+from synthcap.errors import ConfigError
+from synthcap.imu.readings import ImuCalibration
+from synthcap.imu.simulate import simulate_take_imus
+from synthcap.motion.joint_sets import TC17, TC21
+from synthcap.motion.placement import fit_motion
+from synthcap.motion.procedural.anthropometry import performer_motion, sample_segment_scales, standing_height
+from synthcap.motion.skeleton import Motion
+from synthcap.motion.sources import load_motion
+from synthcap.motion.tc21 import tc21_positions
+from synthcap.random_streams import frame_rng, take_rng, take_rngs
+from synthcap.render.renderer import MultiViewRenderer, RenderConfig
+from synthcap.render.scene import HUMAN_PREFIX, SceneConfig, build_scene
+from synthcap.replay import KinematicReplay
+from synthcap.synth.take_inputs import RANDOM_RIG, TakeInputs, resolve_take_inputs
+from synthcap.vision.centring import CentringConfig
+from synthcap.vision.detector2d import detector_joints, occlusion_probe_pixels, simulate_detections
+from synthcap.vision.detector_track import simulate_track
+from synthcap.vision.frame_hull import FrameHull
+from synthcap.vision.matte_faults import FaultContext, apply_faults, apply_frame_faults, enabled_matte_faults
+from synthcap.vision.matting import background_subtraction_matte
+from synthcap.vision.occluders import OccluderConfig, random_occluders
+from synthcap.vision.semantic import (
+    GROUPINGS, MODES, GroupChannelCanvas, channel_names, check_missing, semantic_channels_from_detections,
+)
 from synthcap.vision.voxel_grid import DEFAULT_RESOLUTION, DEFAULT_SIZE, VoxelGrid, config_grid
 
 TPOSE_SECONDS = 1.5
@@ -48,8 +78,9 @@ TPOSE_BLEND_SECONDS = 0.5
 MATTE_SOURCES = ("ideal", "subtraction")
 OCCLUSION_MODES = ("depth", "labels")
 PLACEMENTS = ("volume", "as_is")
-RANDOM_RIG = "random"
-SYNTHESIS_VERSION = 2  # 2: realistic detector track, performers, estimated calibration and skeleton
+# 2: realistic detector track, performers, estimated calibration and skeleton;
+# 3: the take records its resolved inputs (tables + digest) and its performer's motion.
+SYNTHESIS_VERSION = 3
 @dataclass(frozen=True)
 class TakeSpec:
     """Everything that defines one synthetic take (JSON-serialisable: :meth:`to_dict`).
@@ -184,54 +215,48 @@ class TakeSpec:
 
 
 MEASURED_HEIGHT_SD = 0.005  # m: a performer's stature as a stadiometer / tape gives it
-BONES = ("true", "estimated")
 
 
-def load_take_motion(spec: TakeSpec, bones: str = "true") -> Motion:
-    """The take's motion (60 Hz, frame range applied, performer applied, placed).
+def load_take_motion(spec: TakeSpec) -> Motion:
+    """The take's motion: what its IMUs are simulated on and its body is posed by.
 
-    The performer (``bones="true"``): with ``proportion_sd`` the clip's segments are scaled
-    (:func:`~synthcap.motion.procedural.anthropometry.performer_motion`: local rotations kept,
-    feet kept on the floor), then the whole body to ``spec.height`` (stature). What a real
-    capture knows of that body (``bones="estimated"``): the clip's own skeleton (the template)
-    scaled to the performer's *measured* stature (:func:`performer_record`), on the same
-    root path and rotations: the bone lengths an IMU solve should use, as a real capture
-    would size a template from the performer's height.
+    The motion source is imported at 60 Hz and cut to ``spec.frames``; with
+    ``proportion_sd`` its segments are scaled (:func:`~synthcap.motion.procedural.anthropometry.
+    performer_motion`: local rotations kept, feet kept on the floor), then the whole body to
+    ``spec.height`` (stature); with ``placement = "volume"`` the path is moved into the rig's
+    capture area (:func:`capture_area`). A take file stores the result (``TakeInfo.performer``);
+    the bone lengths a solve uses instead come from the IMU preset's skeleton estimate
+    (``attrs["skeleton_estimate"]``, :func:`synthcap.solve.take_solve.estimated_skeleton`).
+
+    Args:
+        spec: the take.
+
+    Returns:
+        The performer's :class:`~synthcap.motion.skeleton.Motion`: skeleton offsets in metres,
+        root positions (T, 3) world metres, local rotations (T, J, 4) wxyz, 60 Hz.
+
+    Raises:
+        MotionFormatError: the motion source does not import.
+        ConfigError: ``spec.frames`` starts past the motion's end, or a bad ``height``.
     """
-    from synthcap.motion.sources import load_motion
-
-    if bones not in BONES:
-        raise ConfigError(f"load_take_motion: bones must be one of {BONES}, got {bones!r}")
     motion = load_motion(spec.motion)
     if spec.frames is not None:
         start, stop = spec.frames
         if start >= motion.num_frames:
             raise ConfigError(f"take {spec.name!r}: frames {spec.frames} start past the motion's {motion.num_frames} frames")
         motion = motion.frames(start, stop)
-    template = motion.skeleton
-    scales, measured = _performer_draws(spec)
+    scales, _ = _performer_draws(spec)
     if spec.proportion_sd > 0:
-        from synthcap.motion.procedural.anthropometry import performer_motion
-
         motion = performer_motion(motion, scales)
     if spec.height is not None:
         motion = _scaled_motion(motion, spec.height)
     if spec.placement == "volume":
-        from synthcap.motion.placement import fit_motion
-
         motion, _ = fit_motion(motion, *capture_area(spec.rig))
-    if bones == "estimated":
-        from synthcap.body.shapes import scale_to_height
-
-        stature = measured_stature(motion.skeleton, measured)
-        motion = Motion(scale_to_height(template, stature), motion.root_positions, motion.rotations, motion.fps, motion.name)
     return motion
 
 
 def _scaled_motion(motion: Motion, height: float) -> Motion:
     """``motion`` on its skeleton scaled uniformly to stature ``height`` (m), root path alike."""
-    from synthcap.motion.procedural.anthropometry import standing_height
-
     if not height > 0:
         raise ConfigError(f"TakeSpec.height must be positive metres, got {height!r}")
     factor = height / standing_height(motion.skeleton)
@@ -241,8 +266,6 @@ def _scaled_motion(motion: Motion, height: float) -> Motion:
 def _performer_draws(spec: TakeSpec):
     """The take's segment scales and the standard-normal draw of its height measurement
     (from the ``performer`` stream, in that order)."""
-    from synthcap.motion.procedural.anthropometry import sample_segment_scales
-
     rng = take_rng(spec.seed, "performer")
     scales = sample_segment_scales(rng, spec.proportion_sd)
     return scales, float(rng.normal())
@@ -250,8 +273,6 @@ def _performer_draws(spec: TakeSpec):
 
 def measured_stature(skeleton, draw: float) -> float:
     """The stature of ``skeleton`` as measured: true + ``MEASURED_HEIGHT_SD`` x ``draw`` (m)."""
-    from synthcap.motion.procedural.anthropometry import standing_height
-
     return standing_height(skeleton) + MEASURED_HEIGHT_SD * draw
 
 
@@ -259,62 +280,69 @@ def performer_record(spec: TakeSpec, motion: Motion) -> dict[str, Any]:
     """What the take records of its performer (``attrs["performer"]``): the true stature,
     the measured one (what a solve may use), the segment scales applied to the clip's
     skeleton and their log-sd, and the true bone lengths (m, in the skeleton's joint order)."""
-    from synthcap.motion.procedural.anthropometry import standing_height
-
     scales, draw = _performer_draws(spec)
     return {"stature_m": standing_height(motion.skeleton), "measured_stature_m": measured_stature(motion.skeleton, draw),
             "proportion_sd": spec.proportion_sd, "segment_scales": scales.as_dict(),
             "bone_lengths_m": np.linalg.norm(motion.skeleton.offsets[1:], axis=1).round(6).tolist()}
 
 
+def input_record(spec: TakeSpec, inputs: TakeInputs | None = None) -> dict[str, Any]:
+    """What a take made from ``spec`` records of its inputs (:mod:`synthcap.data.provenance`).
+
+    Args:
+        spec: the take.
+        inputs: its loaded assets (default: :func:`~synthcap.synth.take_inputs.resolve_take_inputs`).
+
+    Returns:
+        ``{"inputs": tables, "inputs_digest": sha256 hex, "spec": spec.to_dict(),
+        "synthesis_version": SYNTHESIS_VERSION}``.
+
+    Raises:
+        ConfigError, MotionFormatError: as :func:`~synthcap.synth.take_inputs.resolve_take_inputs`.
+    """
+    inputs = resolve_take_inputs(spec) if inputs is None else inputs
+    tables = json.loads(json.dumps(inputs.tables(spec)))  # the JSON data the file stores (tuples as lists)
+    return {"inputs": tables, "inputs_digest": inputs_digest(tables, spec.to_dict(), SYNTHESIS_VERSION),
+            "spec": spec.to_dict(), "synthesis_version": SYNTHESIS_VERSION}
+
+
 def capture_area(rig: str) -> tuple[tuple[float, float], tuple[float, float]]:
     """Horizontal ``(centre, size)`` (x, y metres) where a performer is seen and found: the
     rig's capture volume within the box the PVH centring searches; for ``"random"`` rigs
     (rings of radius >= 3 m) a 3 m square around the rings' target."""
-    from synthcap.vision.centring import CentringConfig
-
     search = CentringConfig()
     lo = np.asarray(search.capture_centre[:2]) - np.asarray(search.capture_size[:2]) / 2
     hi = np.asarray(search.capture_centre[:2]) + np.asarray(search.capture_size[:2]) / 2
     if rig == RANDOM_RIG:
         lo, hi = np.maximum(lo, -1.5), np.minimum(hi, 1.5)
     else:
-        from synthcap.cameras.rigs import read_rig
-
         volume = read_rig(rig)
         centre, size = np.asarray(volume.volume_centre[:2]), np.asarray(volume.volume_size[:2])
         lo, hi = np.maximum(lo, centre - size / 2), np.minimum(hi, centre + size / 2)
     return (tuple((lo + hi) / 2), tuple(np.maximum(hi - lo, 0.0)))
 
 
-def tc21_positions(motion: Motion) -> np.ndarray:
-    """``(T, 21, 3)`` TC21 world joints of ``motion`` (metres); NaN for joints the rig lacks."""
-    names = tuple(motion.skeleton.names)
-    table = find_name_table(names)
-    out = gather_tc21(motion.joint_positions(), names)
-    if np.isnan(out[:, [TC21.index(n) for n in TC17]]).any():
-        missing = [n for n in TC17 if np.isnan(out[0, TC21.index(n), 0])]
-        raise NameTableError(f"motion {motion.name!r} (rig {table.rig!r}) lacks the tc17 joints {missing}")
-    return out
-
-
-def build_take_scene(spec: TakeSpec, motion: Motion | None = None):
+def build_take_scene(spec: TakeSpec, motion: Motion | None = None, inputs: TakeInputs | None = None):
     """The take's compiled scene (humanoid of ``spec.body``, cameras, plate, occluders) and
-    its ``(T, nq)`` replay ``qpos``: what rendering the take needs, without IMUs or vision.
-    ``motion``: the take's motion if already loaded (:func:`load_take_motion`).
+    its replay ``qpos``: what rendering the take needs, without IMUs or vision.
 
-    Returns ``(scene, qpos)`` (:class:`~synthcap.render.scene.Scene`, float64 array).
+    Args:
+        spec: the take.
+        motion: its motion if already loaded (:func:`load_take_motion`).
+        inputs: its loaded assets if already loaded (:func:`~synthcap.synth.take_inputs.resolve_take_inputs`).
+
+    Returns:
+        ``(scene, qpos)``: the :class:`~synthcap.render.scene.Scene` and the ``(T, nq)``
+        float64 joint positions of the humanoid per frame.
     """
-    from synthcap.body.humanoid import build_humanoid_for_motion
-    from synthcap.render.scene import HUMAN_PREFIX, SceneConfig, build_scene
-    from synthcap.replay import KinematicReplay
-
     motion = load_take_motion(spec) if motion is None else motion
+    inputs = resolve_take_inputs(spec) if inputs is None else inputs
     rngs = take_rngs(spec.seed)
-    humanoid = build_humanoid_for_motion(motion, _body_shape(spec, rngs["body"]))
-    cameras = _cameras(spec, rngs["rig"])
+    humanoid = build_humanoid_for_motion(motion, _body_shape(spec, inputs, rngs["body"]))
+    cameras = _cameras(spec, inputs, rngs["rig"])
     props = take_props(spec, motion)
     scene_seed = int(rngs["body"].integers(2**31))
+    # The scene reads the plate by its name, the same file inputs.plate was read from.
     scene = build_scene(humanoid, cameras, SceneConfig(spec.plate, scene_seed, scene_seed, props))
     return scene, KinematicReplay(scene.model, scene.humanoid, prefix=HUMAN_PREFIX).qpos(motion)
 
@@ -323,23 +351,17 @@ def take_props(spec: TakeSpec, motion: Motion) -> tuple:
     """The take's random props (:class:`~synthcap.render.scene.Prop`, from its occluder stream)."""
     if spec.occluders == 0:
         return ()
-    from synthcap.vision.occluders import OccluderConfig, random_occluders
-
     return random_occluders(OccluderConfig(count=spec.occluders), take_rngs(spec.seed)["occluders"], motion.root_positions)
 
 
-def _cameras(spec: TakeSpec, rng: np.random.Generator) -> list:
-    from synthcap.cameras import load_rig, random_rig
-
-    if spec.rig == RANDOM_RIG:
+def _cameras(spec: TakeSpec, inputs: TakeInputs, rng: np.random.Generator) -> list:
+    if inputs.cameras is None:
         return random_rig(rng, image_size=(spec.width, spec.height_px))
-    return load_rig(spec.rig, spec.width, spec.height_px)
+    return list(inputs.cameras)
 
 
-def _body_shape(spec: TakeSpec, rng: np.random.Generator):
-    from synthcap.body.shapes import load_body_shape, random_body_shape
-
-    shape = load_body_shape(spec.body)
+def _body_shape(spec: TakeSpec, inputs: TakeInputs, rng: np.random.Generator):
+    shape = inputs.body
     return random_body_shape(shape, rng, spec.girth_sd) if spec.girth_sd > 0 else shape
 
 
@@ -355,24 +377,20 @@ class TakeSynthesizer:
     """
 
     def __init__(self, spec: TakeSpec):
-        from synthcap.imu.simulate import simulate_take_imus
-        from synthcap.render.renderer import MultiViewRenderer, RenderConfig
-
         self.spec = spec
+        self.inputs = resolve_take_inputs(spec)
         motion = load_take_motion(spec)
         self.motion = motion
         self.joints = tc21_positions(motion)
-        self.readings, full = simulate_take_imus(motion, spec.imu_preset, int(take_rngs(spec.seed)["imu"].integers(2**31)),
+        self.readings, full = simulate_take_imus(motion, self.inputs.imu, int(take_rngs(spec.seed)["imu"].integers(2**31)),
                                                  TPOSE_SECONDS, TPOSE_BLEND_SECONDS)
         self._prefix = full.num_frames - motion.num_frames
-        self.scene, self.qpos = build_take_scene(spec, motion)
+        self.scene, self.qpos = build_take_scene(spec, motion, self.inputs)
         self._data = mujoco.MjData(self.scene.model)
         self.renderer = MultiViewRenderer(self.scene.model, self.scene.cameras, self.scene.geom_labels,
                                           RenderConfig(spec.width, spec.height_px))
         self._props = [list(map(float, p.pos)) for p in take_props(spec, motion)]
-        self._vision = _Vision(spec, self.scene, self.joints, float(motion.fps), self._props)
-        from synthcap.vision.frame_hull import FrameHull
-
+        self._vision = _Vision(spec, self.inputs, self.scene, self.joints, float(motion.fps), self._props)
         self._hull = FrameHull(self.scene.cameras, spec.grid) if spec.pvh else None
         self._channels = self._render_channels()
         self._plates: np.ndarray | None = None
@@ -391,8 +409,7 @@ class TakeSynthesizer:
     def _take_info(self) -> TakeInfo:
         r = self.readings
         calib = r.calibration
-        from synthcap.imu.readings import ImuCalibration
-
+        record = input_record(self.spec, self.inputs)
         return TakeInfo(
             name=self.spec.name,
             source="synthetic",
@@ -406,7 +423,9 @@ class TakeSynthesizer:
             attrs={"spec": self.spec.to_dict(), "seed": self.spec.seed, "synthesis_version": SYNTHESIS_VERSION,
                    "segment_names": list(self.scene.segment_names), "motion_name": self.motion.name,
                    "props": self._props, "performer": performer_record(self.spec, self.motion),
+                   "inputs": record["inputs"], "inputs_digest": record["inputs_digest"],
                    **({} if r.bone_scale is None else {"skeleton_estimate": {"bone_scale": [float(v) for v in r.bone_scale]}})},
+            performer=self.motion,
         )
 
     # ------------------------------------------------------------------ frames
@@ -496,8 +515,6 @@ class TakeSynthesizer:
 
 def motion_type(source: str) -> str:
     """A label of the motion for per-type tables: the procedural kind or the file stem."""
-    from pathlib import PurePath
-
     if source.startswith("procedural:"):
         return source[len("procedural:"):].split("?")[0]
     return PurePath(source.split("#")[0]).stem
@@ -506,28 +523,20 @@ def motion_type(source: str) -> str:
 class _Vision:
     """The matte and semantic stages of a frame (matte source, faults, 2D detector)."""
 
-    def __init__(self, spec: TakeSpec, scene, joints: np.ndarray, fps: float, props: list):
-        from synthcap.vision.matte_faults import enabled_matte_faults, load_fault_config
-
+    def __init__(self, spec: TakeSpec, inputs: TakeInputs, scene, joints: np.ndarray, fps: float, props: list):
         self.spec = spec
         self.scene = scene
-        self.faults = load_fault_config(spec.faults)
+        self.faults = inputs.faults
         enabled = {name for name, _ in enabled_matte_faults(self.faults)}
         self.has_faults = bool(enabled)
         self.needs_plate = bool(enabled & {"moving_background", "exposure"}) or spec.matte_source == "subtraction"
         self.detector = None
         self.channel_names: tuple[str, ...] = ()
         if spec.has_semantic:
-            from synthcap.vision.detector2d import detector_preset
-            from synthcap.vision.semantic import MODES, channel_names, check_missing
-
             if spec.semantic_mode not in MODES:
                 raise ConfigError(f"TakeSpec.semantic_mode must be one of {MODES}, got {spec.semantic_mode!r}")
             check_missing(spec.semantic_mode, spec.semantic_missing, "TakeSpec")
-            from synthcap.vision.detector2d import detector_joints
-
-            preset = detector_preset(spec.detector)
-            self.detector = dataclasses.replace(preset, sigma_scale=preset.sigma_scale * spec.semantic_sigma)
+            self.detector = inputs.detector
             self.channel_names = channel_names(spec.semantic_mode, detector_joints(self.detector, TC17))
         occludes = self.detector is not None and self.detector.miss_occluded > 0
         self.needs_labels = "holes" in enabled or occludes
@@ -540,8 +549,6 @@ class _Vision:
         self._feet = np.array([TC21.index(n) for n in ("LeftFoot", "RightFoot")])
         self._track = None
         if self.detector is not None and self.detector.temporal:
-            from synthcap.vision.detector_track import simulate_track
-
             self._track = simulate_track(self.detector, joints[:, self._tc17], TC17, self._cameras,
                                          take_rng(spec.seed, "detector_track"), fps, np.asarray(props).reshape(-1, 3))
 
@@ -549,13 +556,9 @@ class _Vision:
         """The pixels whose depth the detector's occlusion test reads (None: no depth needed)."""
         if not self.needs_depth:
             return None
-        from synthcap.vision.detector2d import occlusion_probe_pixels
-
         return occlusion_probe_pixels(joints[self._tc17], self._cameras, self._radius)
 
     def _context(self, frame: dict, synth: TakeSynthesizer, t: int):
-        from synthcap.vision.matte_faults import FaultContext
-
         plate = synth.clean_plates() if self.needs_plate else None
         return FaultContext(labels=frame.get("labels"), plate=plate, matte=frame["matte"],
                             cameras=self.scene.cameras, feet=synth.joints[t, self._feet],
@@ -566,9 +569,6 @@ class _Vision:
         matte = frame["matte"]
         if self.spec.matte_source == "ideal" and not self.has_faults:
             return matte
-        from synthcap.vision.matte_faults import apply_faults, apply_frame_faults
-        from synthcap.vision.matting import background_subtraction_matte
-
         rng = frame_rng(self.spec.seed, "faults", t)
         context = self._context(frame, synth, t)
         if self.spec.matte_source == "subtraction":
@@ -581,9 +581,6 @@ class _Vision:
         (``recycle``: drawn into this stage's one reused array where the mode allows)."""
         if self.detector is None:
             return None
-        from synthcap.vision.detector2d import simulate_detections
-        from synthcap.vision.semantic import GROUPINGS, GroupChannelCanvas, semantic_channels_from_detections
-
         rng = frame_rng(self.spec.seed, "detector", t)
         labels = frame.get("labels") if self._occludes else None
         depth, patch_depth = frame.get("depth"), frame.get("depth_at")
@@ -603,4 +600,5 @@ class _Vision:
                                                  missing=self.spec.semantic_missing)
 
 
-__all__ = ["TakeSpec", "TakeSynthesizer", "build_take_scene", "take_props", "load_take_motion", "performer_record", "tc21_positions", "motion_type"]
+__all__ = ["RANDOM_RIG", "SYNTHESIS_VERSION", "TakeSpec", "TakeSynthesizer", "build_take_scene", "capture_area",
+           "input_record", "load_take_motion", "motion_type", "performer_record", "take_props", "tc21_positions"]
