@@ -161,7 +161,7 @@ def _run_imu(args: argparse.Namespace) -> int:
 
 def _add_dataset_commands(sub: argparse._SubParsersAction) -> None:
     from synthcap.datasets.totalcapture.export import add_export_parser
-    from synthcap.synth.generate import add_generate_parser
+    from synthcap.synth.generate_cli import add_generate_parser
     from synthcap.data.inspect_take import add_inspect_parser
     from synthcap.datasets.totalcapture.cli import add_import_parser
     from synthcap.eval.cli_evaluate import add_evaluate_parser

@@ -120,26 +120,21 @@ def test_the_benchmarks_test_performers_are_not_the_training_ones(monkeypatch):
 
 
 @needs_clips
-def test_the_take_records_its_performer_and_the_estimated_skeleton_is_a_scaled_template():
+def test_the_take_records_its_performer():
+    # (The bone lengths a solve uses are the IMU preset's skeleton estimate, which the take
+    # carries as attrs["skeleton_estimate"]: tests/test_imu_estimated_calibration.py.)
     spec = TakeSpec("p", str(BANDAI), seed=11, height=1.72, proportion_sd=0.03, frames=(0, 30))
-    true, estimated = load_take_motion(spec), load_take_motion(spec, bones="estimated")
+    true = load_take_motion(spec)
     record = performer_record(spec, true)
     assert record["stature_m"] == pytest.approx(1.72)
     assert abs(record["measured_stature_m"] - 1.72) < 4 * MEASURED_HEIGHT_SD
-    assert standing_height(estimated.skeleton) == pytest.approx(record["measured_stature_m"])
-    template = load_motion(str(BANDAI)).skeleton
-    k = estimated.skeleton.offsets[1:] / np.where(template.offsets[1:] == 0, np.nan, template.offsets[1:])
-    assert np.nanstd(k) < 1e-9  # a uniformly scaled template: the clip's own proportions
-    np.testing.assert_array_equal(estimated.rotations, true.rotations)
     bones_true = np.linalg.norm(true.skeleton.offsets[1:], axis=1)
-    bones_est = np.linalg.norm(estimated.skeleton.offsets[1:], axis=1)
     np.testing.assert_allclose(record["bone_lengths_m"], bones_true, atol=1e-6)
-    rel = np.abs(bones_est - bones_true)[bones_true > 0.03] / bones_true[bones_true > 0.03]
-    assert 0.005 < np.median(rel) < 0.08  # the estimate errs by the performer's proportions
+    template = load_motion(str(BANDAI)).skeleton
+    k = true.skeleton.offsets[1:] / np.where(template.offsets[1:] == 0, np.nan, template.offsets[1:])
+    assert np.nanstd(k) > 0.005  # the performer's proportions differ from the clip's own
     base = dataclasses.replace(spec, proportion_sd=0.0, height=None)
     assert performer_record(base, load_take_motion(base))["segment_scales"] == SegmentScales().as_dict()
-    with pytest.raises(ConfigError, match="bones"):
-        load_take_motion(spec, bones="exact")
     with pytest.raises(ConfigError, match="proportion_sd"):
         TakeSpec("p", str(BANDAI), seed=1, proportion_sd=0.3)
 

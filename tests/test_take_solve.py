@@ -161,7 +161,7 @@ def _as_real(take: Take) -> Take:
     """The take as a TotalCapture import stores it: no spec, the TC21 joint frames stored."""
     motion = load_take_motion(TakeSpec.from_dict(take.info.attrs["spec"]))
     glob = motion.global_transforms()[1][:, performer_body(take).rig_indices]
-    return dataclasses.replace(take, info=dataclasses.replace(take.info, source="totalcapture", attrs={}),
+    return dataclasses.replace(take, info=dataclasses.replace(take.info, source="totalcapture", attrs={}, performer=None),
                                joint_orientations=glob)
 
 

@@ -3,12 +3,15 @@ root-relative joint stream the Tri-CPM-LSTM baseline reads.
 
 Take files do not store detections, so they are *re-simulated* from each take's
 ground-truth joints: :func:`~synthcap.vision.detector2d.simulate_detections` with the
-detector preset (default: the take's own ``spec.detector``; ``openpose_like`` when it had
-none) and, per frame, the Generator ``frame_rng(seed, "detector", t)`` of
-:mod:`synthcap.synth.synthesis` (seed: the take's, unless given); a preset with errors that
-persist over frames also gets the take's :class:`~synthcap.vision.detector_track.DetectorTrack`,
-drawn as the synthesizer draws it (``take_rng(seed, "detector_track")``, the take's props
-from ``attrs["props"]``). When the take stores part labels, occlusion is decided from them
+detector the take was made with (default: the resolved detector table the take records,
+``attrs["inputs"]["detector"]`` (:mod:`synthcap.data.provenance`), so a later change of a
+shipped preset does not change the baseline of an existing take; a preset named in
+:class:`TriCpmConfig` instead; ``openpose_like`` for a take without detector or a real take)
+and, per frame, the Generator ``frame_rng(seed, "detector", t)`` of
+:mod:`synthcap.random_streams` that the synthesizer drew from (seed: the take's, unless
+given); a preset with errors that persist over frames also gets the take's
+:class:`~synthcap.vision.detector_track.DetectorTrack`, drawn as the synthesizer draws it
+(``take_rng(seed, "detector_track")``, the take's props from ``attrs["props"]``). When the take stores part labels, occlusion is decided from them
 (the synthesizer's ``occlusion = "labels"`` mode, whose detections this reproduces exactly
 for tc17); without labels no joint counts as occluded, so only the detector's random
 misses, jitter, swaps and clutter apply.
@@ -32,9 +35,10 @@ import numpy as np
 from synthcap.random_streams import frame_rng, take_rng
 from synthcap.baselines.triangulation import TriangulationConfig, Triangulator, strongest_peaks
 from synthcap.data.sample import Take, joint_indices
-from synthcap.errors import InputFormatError
+from synthcap.errors import ConfigError, InputFormatError
 from synthcap.motion.joint_sets import JOINT_SETS
 from synthcap.vision.detector2d import Detections2D, detector_joints, simulate_detections
+from synthcap.vision.detector_config import DetectorConfig, config_from_dict, detector_preset
 from synthcap.vision.detector_track import simulate_track
 
 DEFAULT_DETECTOR = "openpose_like"
@@ -57,15 +61,43 @@ class TriCpmConfig:
 
 
 def _detector_setup(take: Take, config: TriCpmConfig):
-    from synthcap.vision.detector2d import detector_preset
-
     spec = take.info.attrs.get("spec", {}) or {}
-    name = config.detector or spec.get("detector") or DEFAULT_DETECTOR
-    name = DEFAULT_DETECTOR if name == "none" else name
     seed = config.seed if config.seed is not None else take.info.attrs.get("seed", spec.get("seed"))
     if seed is None:
         raise InputFormatError(f"take {take.info.name!r} records no seed: give the detector seed explicitly")
-    return detector_preset(name), int(seed), tuple(take.info.attrs.get("segment_names", ()))
+    return take_detector(take, config), int(seed), tuple(take.info.attrs.get("segment_names", ()))
+
+
+def take_detector(take: Take, config: TriCpmConfig) -> DetectorConfig:
+    """The detector of the re-simulated detections.
+
+    Args:
+        take: the take.
+        config: ``config.detector`` names a preset that replaces the take's own.
+
+    Returns:
+        ``config.detector``'s preset; else the detector table the synthetic take recorded
+        (``attrs["inputs"]["detector"]``: the preset as the synthesizer used it); else (a
+        take made without a detector, or a real take) the ``openpose_like`` preset.
+
+    Raises:
+        InputFormatError: a synthetic take made with a detector that records no detector
+            table (made by an older synthcap), or whose table does not load.
+    """
+    if config.detector:
+        return detector_preset(config.detector)
+    attrs = take.info.attrs if isinstance(take.info.attrs, dict) else {}
+    spec = attrs.get("spec") or {}
+    if take.info.source != "synthetic" or spec.get("detector", "none") == "none":
+        return detector_preset(DEFAULT_DETECTOR)
+    table = (attrs.get("inputs") or {}).get("detector")
+    if table is None:
+        raise InputFormatError(f"take {take.info.name!r} records no detector table (made by an older synthcap): "
+                               "generate it again, or name the detector preset (TriCpmConfig.detector)")
+    try:
+        return config_from_dict(table, f"take {take.info.name!r}: attrs['inputs']['detector']")
+    except ConfigError as exc:
+        raise InputFormatError(f"take {take.info.name!r}: its recorded detector table does not load: {exc}") from None
 
 
 def take_detections(take: Take, config: TriCpmConfig) -> Iterator[Detections2D]:
@@ -170,4 +202,5 @@ def tri_cpm_stream(points: np.ndarray, joint_set: str = "tc17") -> tuple[np.ndar
     return _hold_last_valid(points - root[:, None]), root
 
 
-__all__ = ["TriCpmConfig", "fill_absent_spine", "stream_root", "take_detections", "tri_cpm_predictions", "tri_cpm_stream"]
+__all__ = ["TriCpmConfig", "fill_absent_spine", "stream_root", "take_detections", "take_detector", "tri_cpm_predictions",
+           "tri_cpm_stream"]

@@ -1,5 +1,9 @@
 """``synthcap inspect <take.h5>``: the schema summary of a take file and a contact sheet PNG.
 
+The summary lists the root attributes, what a synthetic take records of what made it (its
+input digest, checked against its tables, and every table's values as ``table.key = value``
+lines; :mod:`synthcap.data.provenance`), and every dataset.
+
 The contact sheet (matplotlib, Agg) shows one frame: per view a column (cropped around the projected joints) with the matte and
 the ground-truth skeleton projected through the view's camera (TC21 bones; joints the rig
 lacks are left out), the semantic channels (each channel a colour, its value the
@@ -17,7 +21,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from synthcap.data.hdf5_take import check_take_file, open_take
+from synthcap.data.hdf5_take import check_take_file, open_take, take_inputs_of
+from synthcap.data.provenance import NOT_RECORDED, canonical_json, inputs_digest
 from synthcap.motion.joint_sets import TC21_PARENTS
 
 _CHANNEL_COLOURS = np.array([[1.0, 0.9, 0.2], [0.2, 0.6, 1.0], [1.0, 0.3, 0.3], [0.3, 1.0, 0.4], [1.0, 0.4, 1.0],
@@ -25,7 +30,18 @@ _CHANNEL_COLOURS = np.array([[1.0, 0.9, 0.2], [0.2, 0.6, 1.0], [1.0, 0.3, 0.3], 
 
 
 def schema_lines(path: str | Path) -> list[str]:
-    """Human-readable summary: root attributes, then every dataset's shape, dtype, chunks, filter."""
+    """Human-readable summary of a take file.
+
+    Args:
+        path: the take file.
+
+    Returns:
+        Text lines: root attributes, the recorded inputs (:func:`input_lines`), then every
+        dataset's shape, dtype, chunks and filter.
+
+    Raises:
+        TakeFileError: not a complete, readable take file.
+    """
     check_take_file(path)
     lines = [f"take file   {path}"]
     with h5py.File(path, "r") as f:
@@ -37,14 +53,49 @@ def schema_lines(path: str | Path) -> list[str]:
             lines.append(f"  @{'spec':<18} {json.dumps(spec, sort_keys=True)}")
         cams = json.loads(f.attrs["cameras"])
         lines.append(f"  @{'cameras':<18} {len(cams)}: " + ", ".join(f"{c['name']} {c['width']}x{c['height']}" for c in cams))
+        synthetic = str(f.attrs["source"]) == "synthetic"
+        datasets: list[str] = []
 
         def visit(name: str, obj) -> None:
             if isinstance(obj, h5py.Dataset):
                 comp = f"{obj.compression}" if obj.compression else "raw"
-                lines.append(f"  /{name:<22} {str(obj.shape):<26} {str(obj.dtype):<8} chunks={obj.chunks} {comp}")
+                datasets.append(f"  /{name:<22} {str(obj.shape):<26} {str(obj.dtype):<8} chunks={obj.chunks} {comp}")
 
         f.visititems(visit)
+    return lines + (input_lines(path) if synthetic else []) + datasets
+
+
+def input_lines(path: str | Path) -> list[str]:
+    """What a synthetic take records of what made it, as text lines.
+
+    Args:
+        path: a synthetic take file.
+
+    Returns:
+        ``@inputs_digest`` (and whether it matches the stored tables, spec and synthesis
+        version) and one ``@inputs  table.key = value`` line per value of every table (lists
+        as compact JSON); for a take made before takes recorded them, one line saying
+        ``not recorded (made by an older synthcap)``.
+
+    Raises:
+        TakeFileError: not a complete take file, or its tables do not parse.
+    """
+    record = take_inputs_of(path)
+    if record is None:
+        return [f"  @{'inputs':<18} {NOT_RECORDED}"]
+    again = inputs_digest(record["inputs"], record["spec"], record["synthesis_version"])
+    check = "matches its tables" if again == record["inputs_digest"] else f"does NOT match its tables ({again})"
+    lines = [f"  @{'inputs_digest':<18} sha256 {record['inputs_digest']} ({check})"]
+    for name in sorted(record["inputs"]):
+        lines += [f"  @{'inputs':<18} {key} = {value}" for key, value in _leaves(record["inputs"][name], name)]
     return lines
+
+
+def _leaves(value, at: str) -> list[tuple[str, str]]:
+    """``(dotted key, compact JSON value)`` of every non-table value under ``value``."""
+    if isinstance(value, dict) and value:
+        return [leaf for k in sorted(value) for leaf in _leaves(value[k], f"{at}.{k}")]
+    return [(at, canonical_json(value))]
 
 
 def _skeleton_segments(cam, joints: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -24,6 +24,7 @@ import numpy as np
 import torch
 
 from synthcap import rotations
+from synthcap.data.hdf5_take import open_take
 from synthcap.data.sample import Sample, Take, TakeInfo
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.imu.readings import ImuCalibration
@@ -120,27 +121,42 @@ class Performer:
 def performer(take: Take | TakeInfo) -> Performer:
     """The performer of a take.
 
-    Synthetic takes: the rig of the motion their stored ``TakeSpec`` names (the rig the IMUs
-    were simulated on; a :class:`TakeInfo` is enough), its rest frames settled by that motion.
-    Other takes (TotalCapture): the performer's own Vicon skeleton, built from the take's
-    ground-truth joints and joint orientations (:func:`~synthcap.motion.totalcapture_gt.
-    motion_from_globals`: bone lengths and the Vicon joint frames the calibration refers to).
+    Synthetic takes: the performer's motion the take stores (``TakeInfo.performer``: the rig
+    the IMUs were simulated on; a :class:`TakeInfo` is enough), its rest frames settled by
+    that motion. Other takes (TotalCapture): the performer's own Vicon skeleton, built from
+    the take's ground-truth joints and joint orientations (:func:`~synthcap.motion.
+    totalcapture_gt.motion_from_globals`: bone lengths and the Vicon joint frames the
+    calibration refers to).
+
+    Args:
+        take: the take, or only its info (synthetic takes).
+
+    Returns:
+        The :class:`Performer` (skeleton offsets in metres, rest frames wxyz).
 
     Raises:
-        InputFormatError: a non-synthetic take without joint orientations (or only its info).
+        InputFormatError: a synthetic take that does not store its performer (made by an
+            older synthcap), a non-synthetic take without joint orientations (or only its info).
     """
     info = take if isinstance(take, TakeInfo) else take.info
-    spec = info.attrs.get("spec") if isinstance(info.attrs, dict) else None
-    if info.source == "synthetic" and spec:
-        from synthcap.synth.synthesis import TakeSpec, load_take_motion
-
-        motion = load_take_motion(TakeSpec.from_dict(spec))
+    if info.source == "synthetic":
+        motion = stored_performer(info)
     elif isinstance(take, TakeInfo):
         raise InputFormatError(f"take {info.name!r}: the performer's skeleton of a {info.source!r} take comes "
                                "from its ground-truth joints: pass the take, not only its info")
     else:
         motion = _ground_truth_motion(take)
     return Performer(motion.skeleton, rest_frames(motion.skeleton, motion))
+
+
+def stored_performer(info: TakeInfo) -> Motion:
+    """The performer's motion a synthetic take stores (``TakeInfo.performer``, 60 Hz: root
+    positions m, local wxyz rotations, the performer's skeleton); InputFormatError naming the
+    take when it stores none (a take made by an older synthcap: generate it again)."""
+    if info.performer is None:
+        raise InputFormatError(f"take {info.name!r} stores no performer (made by an older synthcap): the solve "
+                               "reads the performer's skeleton from the take; generate it again")
+    return info.performer
 
 
 def _ground_truth_motion(take: Take) -> Motion:
@@ -292,17 +308,24 @@ def solve_take_trusted(take: Take, config: TakeSolveConfig = TakeSolveConfig()) 
 
 # ---------------------------------------------------------------------------- prior
 def take_motion(take: Take) -> Motion:
-    """The performer's motion of a take, on the performer's own rig (:func:`performer`): the
-    stored spec's motion (synthetic) or the motion its ground-truth joint orientations define
-    on the performer's Vicon skeleton (TotalCapture)."""
-    spec = take.info.attrs.get("spec") if isinstance(take.info.attrs, dict) else None
-    if take.info.source == "synthetic" and spec:
-        from synthcap.synth.synthesis import TakeSpec, load_take_motion
+    """The performer's motion of a take, on the performer's own rig (:func:`performer`).
 
-        return load_take_motion(TakeSpec.from_dict(spec))
+    Args:
+        take: a synthetic take (its stored performer's motion, :func:`stored_performer`) or a
+            TotalCapture one (the motion its ground-truth joint orientations define on the
+            performer's Vicon skeleton).
+
+    Returns:
+        The :class:`~synthcap.motion.skeleton.Motion` (root m, local wxyz rotations, take fps).
+
+    Raises:
+        InputFormatError: the take stores neither a performer nor joint orientations.
+    """
+    if take.info.source == "synthetic":
+        return stored_performer(take.info)
     if take.joint_orientations is None:
         raise InputFormatError(f"take {take.info.name!r}: fitting a pose prior needs its motion "
-                               "(a synthetic take's spec or ground-truth joint orientations)")
+                               "(a synthetic take's stored performer or ground-truth joint orientations)")
     return _ground_truth_motion(take)
 
 
@@ -310,8 +333,6 @@ def fit_take_prior(takes: Sequence[Take | str | Path], variance: float = 0.95, s
     """The PCA pose prior of the training takes' motions (:func:`take_motion`), each relative
     to its rig's own T-pose (:func:`~synthcap.solve.pose_prior.pose_vectors`); take files are
     opened and closed here."""
-    from synthcap.data.hdf5_take import open_take
-
     motions = []
     for item in takes:
         if isinstance(item, Take):

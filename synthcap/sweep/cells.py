@@ -123,15 +123,14 @@ def _job(out: Path, role: str, table: dict, base_folder: str = "") -> DataJob:
 
 def base_takes_complete(table: dict, folder: str, source: str) -> bool:
     """True when ``folder`` holds every take the generate ``table`` plans, complete and made
-    from the same take spec (what ``synthcap generate`` would keep)."""
+    from the same inputs (spec, resolved assets, synthesis version: what ``synthcap generate`` would keep)."""
+    from synthcap.synth.generate import take_is_current
     from synthcap.synth.generate_config import config_from_dict, plan_takes
-    from synthcap.data.hdf5_take import is_complete, take_spec_of
 
     if not folder or not Path(folder).is_dir():
         return False
     for spec in plan_takes(config_from_dict(table, source)):
-        path = Path(folder) / f"{spec.name}.h5"
-        if not (is_complete(path) and take_spec_of(path) == spec.to_dict()):
+        if not take_is_current(Path(folder) / f"{spec.name}.h5", spec):
             return False
     return True
 

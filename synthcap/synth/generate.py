@@ -2,7 +2,11 @@
 
 :func:`generate` plans the takes of a config (:func:`~synthcap.synth.generate_config.plan_takes`),
 keeps this shard's (``take index % N == i``), skips takes whose file is complete and was
-made from the same :class:`TakeSpec`, and makes the others in ``workers`` processes
+made from the same inputs (the digest of its :class:`TakeSpec`, the resolved contents of
+every asset it names and the synthesis version, :func:`~synthcap.synth.synthesis.input_record`:
+a preset file edited since is a changed input), remakes a complete take whose inputs changed
+(the summary says which table and keys: ``imu: accelerometer.bias_ramp``; a take made before
+takes recorded their inputs is remade as ``not recorded``), and makes the others in ``workers`` processes
 (``spawn`` start method, ``MUJOCO_GL=egl``, one renderer per take in each process). Each
 take is written to a temporary name and renamed when complete
 (:mod:`synthcap.data.hdf5_take`), so an interrupted run (Ctrl-C, a killed worker or parent)
@@ -19,7 +23,6 @@ killed at any moment leaves an index of what it finished.
 
 from __future__ import annotations
 
-import argparse
 import ctypes
 import json
 import multiprocessing as mp
@@ -34,13 +37,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from synthcap.synth.generate_config import GenerateConfig, load_config, parse_shard, plan_takes, shard_takes
-from synthcap.synth.synthesis import TakeSpec
-from synthcap.errors import SynthcapError
+import h5py
+from tqdm import tqdm
 
-INDEX_FILE = "index.json"
+from synthcap.data.hdf5_take import INDEX_FILE, is_complete, stale_partials, take_inputs_of, write_take
+from synthcap.data.provenance import changed_inputs
+from synthcap.errors import SynthcapError
+from synthcap.synth.generate_config import GenerateConfig, plan_takes, shard_takes
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer, input_record
+
 INDEX_VERSION = 1
-MAX_WORKERS = 256
 _PR_SET_PDEATHSIG = 1
 
 
@@ -51,12 +57,15 @@ def default_workers() -> int:
 
 @dataclass
 class GenerateSummary:
-    """What a run did. ``failed``: ``(take name, motion source, error)`` of skipped takes."""
+    """What a run did. ``failed``: ``(take name, motion source, error)`` of skipped takes;
+    ``remade``: ``(take name, what changed)`` of complete takes made again because their
+    inputs changed (:func:`~synthcap.data.provenance.changed_inputs` lines)."""
 
     planned: int = 0
     written: list[str] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)
     failed: list[tuple[str, str, str]] = field(default_factory=list)
+    remade: list[tuple[str, tuple[str, ...]]] = field(default_factory=list)
     frames: int = 0
     bytes: int = 0
     seconds: float = 0.0
@@ -80,6 +89,12 @@ class GenerateSummary:
             by_source.setdefault((source, error), []).append(name)
         for (source, error), names in by_source.items():
             out.append(f"failed      {source} ({len(names)} takes skipped: {', '.join(names)}): {error}")
+        by_change: dict[tuple[str, ...], list[str]] = {}
+        for name, changes in self.remade:
+            by_change.setdefault(changes, []).append(name)
+        for changes, names in by_change.items():
+            shown = ", ".join(names[:5]) + (f", ... ({len(names)} takes)" if len(names) > 5 else "")
+            out.append(f"remade      {shown}: inputs changed: {'; '.join(changes)}")
         return out
 
 
@@ -94,7 +109,7 @@ def _init_worker(progress_queue: Any) -> None:
     os.environ.setdefault("LP_NUM_THREADS", "1")
     # One worker per core: torch's intra-op threads (the PVH) would only contend with the
     # other workers (and spin while waiting for them).
-    import torch
+    import torch  # deferred: torch is heavy (the parent never needs it)
 
     torch.set_num_threads(1)
     # Die with the parent (SIGKILL of the parent must not leave orphans writing takes).
@@ -108,9 +123,6 @@ def _init_worker(progress_queue: Any) -> None:
 def make_take(spec_dict: dict[str, Any], path: str) -> dict[str, Any]:
     """Synthesise one take and write it to ``path`` (runs in a worker). Returns a result record;
     a SynthcapError (e.g. the motion does not import) is returned as ``{"error": ...}``."""
-    from synthcap.data.hdf5_take import stale_partials, write_take
-    from synthcap.synth.synthesis import TakeSynthesizer
-
     spec = TakeSpec.from_dict(spec_dict)
     for stale in stale_partials(Path(path)):
         stale.unlink(missing_ok=True)
@@ -139,10 +151,36 @@ def take_path(out_dir: Path, spec: TakeSpec) -> Path:
     return out_dir / f"{spec.name}.h5"
 
 
-def _is_done(path: Path, spec: TakeSpec) -> bool:
-    from synthcap.data.hdf5_take import is_complete, take_spec_of
+def take_changes(path: Path, spec: TakeSpec) -> tuple[str, ...] | None:
+    """Whether the take file ``path`` is what ``spec`` makes now.
 
-    return is_complete(path) and take_spec_of(path) == spec.to_dict()
+    Args:
+        path: the take's file (it may be missing).
+        spec: the take as planned.
+
+    Returns:
+        ``()`` when the file is complete and its recorded input digest equals the digest of
+        ``spec``'s inputs as they resolve now (:func:`~synthcap.synth.synthesis.input_record`);
+        the :func:`~synthcap.data.provenance.changed_inputs` lines when it is complete but its
+        inputs changed (or it records none: an older synthcap made it); None when there is no
+        complete file (or the inputs do not resolve: making the take reports why).
+    """
+    if not is_complete(path):
+        return None
+    try:
+        now = input_record(spec)
+    except SynthcapError:
+        return None
+    stored = take_inputs_of(path)
+    if stored is not None and stored["inputs_digest"] == now["inputs_digest"]:
+        return ()
+    return tuple(changed_inputs(stored, now)) or ("digest",)
+
+
+def take_is_current(path: Path, spec: TakeSpec) -> bool:
+    """True when ``path`` is a complete take made from ``spec``'s current inputs (what a
+    rerun of ``synthcap generate`` keeps)."""
+    return take_changes(path, spec) == ()
 
 
 class _Progress:
@@ -151,8 +189,6 @@ class _Progress:
     def __init__(self, takes: int, enabled: bool, bar: Any = None, desc: str = ""):
         self.enabled = enabled
         if enabled:
-            from tqdm import tqdm
-
             bar = bar or tqdm
             self.takes = bar(total=takes, desc=f"{desc}takes", unit="take", position=0)
             self.frames = bar(total=0, desc=f"{desc}frames", unit="frame", position=1)
@@ -204,10 +240,13 @@ def generate(
     summary = GenerateSummary(planned=len(mine))
     todo = []
     for spec in mine:
-        if _is_done(take_path(out, spec), spec):
+        changes = take_changes(take_path(out, spec), spec)
+        if changes == ():
             summary.skipped.append(spec.name)
-        else:
-            todo.append(spec)
+            continue
+        if changes is not None:
+            summary.remade.append((spec.name, changes))
+        todo.append(spec)
     index = TakeIndex(out, {s.name for s in todo})
     bars = _Progress(len(mine), progress, bar, desc)
     for _ in summary.skipped:
@@ -305,8 +344,6 @@ def _record(result: dict[str, Any], spec: TakeSpec, strict: bool, summary: Gener
 # ---------------------------------------------------------------------- the index
 def index_entry(path: Path) -> dict[str, Any]:
     """The index record of one complete take file."""
-    import h5py
-
     with h5py.File(path, "r") as f:
         a = f.attrs
         spec = json.loads(a["spec"])
@@ -320,8 +357,6 @@ def index_entry(path: Path) -> dict[str, Any]:
 
 def index_entries(out_dir: Path) -> list[dict[str, Any]]:
     """One record per complete take file in ``out_dir`` (incomplete and temporary files are left out)."""
-    from synthcap.data.hdf5_take import is_complete
-
     return [index_entry(path) for path in sorted(out_dir.glob("*.h5")) if is_complete(path)]
 
 
@@ -386,59 +421,3 @@ def _previous_failures(path: Path) -> list[dict[str, str]]:
         return []
     keys = ("name", "motion", "error")
     return [r for r in records if isinstance(r, dict) and all(isinstance(r.get(k), str) for k in keys)]
-
-
-# ---------------------------------------------------------------------- command line
-def add_generate_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """``synthcap generate [config.toml]``: sets ``func`` to :func:`run_generate`."""
-    p = subparsers.add_parser(
-        "generate",
-        help="generate a synthetic dataset (one HDF5 file per take) from a TOML or YAML config",
-        description="Plan the takes of a config (motions x body shapes x rigs x noise presets), make "
-        "this shard's missing ones in parallel worker processes and write one HDF5 file per take plus "
-        "index.json. Reruns skip complete takes. Without a config, the built-in default (procedural "
-        "walking) is used; training/generate_default.toml documents every key.",
-    )
-    p.add_argument("config", nargs="?", type=Path, default=None, help="generator config (TOML or YAML)")
-    p.add_argument("--out", type=Path, default=None, help="output folder (default: the config's output.dir)")
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: available cores)")
-    p.add_argument("--shard", default="0/1", help="i/N: make only takes with index %% N == i (cluster array jobs)")
-    p.add_argument("--strict", action="store_true", help="stop at the first take whose motion fails to import")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.add_argument("--contact-sheets", action="store_true", help="also write <take>.png contact sheets")
-    p.add_argument("--ray", nargs="?", const="local", default=None, metavar="auto|ADDRESS",
-                   help="spread the takes over Ray tasks (one shard each, --workers CPUs): a local Ray instance "
-                   "(--ray alone), the cluster this machine joined (auto) or one at ADDRESS; the output folder must "
-                   "be on a file system every node sees")
-    p.add_argument("--ray-shards", type=int, default=None, help="shards (Ray tasks) of --ray (default: the cluster's "
-                   "CPUs / --workers)")
-    p.set_defaults(func=run_generate)
-    return p
-
-
-def run_generate(args: argparse.Namespace) -> int:
-    config = load_config(args.config)
-    shard = parse_shard(args.shard)
-    if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
-        raise SynthcapError(f"--workers must lie in [1, {MAX_WORKERS}], got {args.workers}")
-    if args.ray is not None:
-        if shard != (0, 1):
-            raise SynthcapError("--shard i/N (array jobs) and --ray (Ray tasks) are two ways to split a dataset: use one")
-        from synthcap.sweep.engine import Engine
-        from synthcap.sweep.shards import generate_with_engine
-
-        engine = Engine(address=None if args.ray == "local" else args.ray)
-        summary = generate_with_engine(config, args.out if args.out is not None else config.output.dir, engine,
-                                       args.ray_shards, args.workers or 1, args.strict, not args.no_progress)
-    else:
-        summary = generate(config, args.out, args.workers, shard, args.strict, not args.no_progress)
-    out = Path(args.out if args.out is not None else config.output.dir)
-    for line in summary.lines():
-        print(line)
-    print(f"index       {out / INDEX_FILE}")
-    if args.contact_sheets:
-        from synthcap.data.inspect_take import write_take_contact_sheet
-
-        for name in summary.written + summary.skipped:
-            print(f"wrote       {write_take_contact_sheet(out / f'{name}.h5')}")
-    return 0

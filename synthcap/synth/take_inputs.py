@@ -82,7 +82,8 @@ class TakeInputs:
         vision = {"centring": plain(self.centring), "occluders": plain(self.occluders)}
         return {"imu": plain(self.imu), "rig": rig, "body": plain(self.body), "plate": plain(self.plate),
                 "faults": plain(self.faults), "detector": plain(self.detector), "vision": vision,
-                "motion": {"source": spec.motion, "files": dict(self.motion_files)}}
+                "motion": {"source": spec.motion,
+                           "files": [{"path": p, "sha256": h} for p, h in sorted(self.motion_files.items())]}}
 
 
 def resolve_take_inputs(spec: Any) -> TakeInputs:

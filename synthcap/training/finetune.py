@@ -132,8 +132,7 @@ def finetune_stage_config(state: dict[str, Any], config: FinetuneConfig, train_s
 def split_source(takes: Sequence[str | Path], folder: Path) -> str:
     """A take source for ``data.train`` holding exactly ``takes``: ``folder/index.json``
     (the index ``synthcap generate`` writes) with their absolute paths, written atomically."""
-    from synthcap.synth.generate import INDEX_FILE
-    from synthcap.data.hdf5_take import take_paths
+    from synthcap.data.hdf5_take import INDEX_FILE, take_paths
 
     paths = [p.resolve() for source in takes for p in take_paths(source)]
     check_not_test(paths)

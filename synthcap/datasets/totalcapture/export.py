@@ -63,12 +63,17 @@ import numpy as np
 
 from synthcap import rotations
 from synthcap.cameras import format_calibration
+from synthcap.data.hdf5_take import open_take, take_paths
 from synthcap.data.sample import Take
 from synthcap.errors import ConfigError, InputFormatError, SynthcapError
 from synthcap.imu.formats import SensorFile, write_calibration, write_sensors
 from synthcap.imu.readings import ImuCalibration
-from synthcap.motion.joint_sets import IMU_NAMES, IMU_SEGMENTS, TC21
-from synthcap.motion.totalcapture_gt import ORI_FILE, POS_FILE, Q_CANONICAL_TO_VICON, write_totalcapture_gt
+from synthcap.motion.joint_sets import IMU_NAMES, IMU_SEGMENTS, TC21, gather_tc21
+from synthcap.motion.rest_frames import rest_frames
+from synthcap.motion.tc21 import tc21_orientations, tc21_positions
+from synthcap.motion.totalcapture_gt import (
+    ORI_FILE, POS_FILE, Q_CANONICAL_TO_VICON, motion_from_globals, write_totalcapture_gt,
+)
 
 LAYOUTS = ("distributed", "per_sequence")
 SEQUENCE_WORDS = {"walk": "walking", "walking": "walking", "random": "freestyle", "freestyle": "freestyle",
@@ -175,7 +180,7 @@ def sequence_files(out_root: Path, subject: str, sequence: str, views: int, layo
 def _no_orientations(take: Take, path: Path) -> InputFormatError:
     return InputFormatError(
         f"take {take.info.name!r} stores no joint_orientations (T, 21, 4), which gt_skel_gbl_ori.txt needs, "
-        "and no generation spec to recompute them from",
+        "and no performer motion to compute them from (a synthetic take made by an older synthcap: generate it again)",
         path,
     )
 
@@ -185,30 +190,23 @@ def _rig_frames(take: Take, path: Path) -> tuple[np.ndarray, np.ndarray]:
     their rest frames G (:mod:`synthcap.motion.rest_frames`).
 
     Taken from the take's ``joint_orientations`` when it stores them (the rig they define);
-    otherwise recomputed from its generation spec (``attrs["spec"]``) through the synthesizer's
-    own motion loader, and accepted only if that motion's TC21 positions equal the stored joints.
+    otherwise computed from the performer's motion a synthetic take stores
+    (``TakeInfo.performer``), accepted only if that motion's TC21 positions equal the stored joints.
     """
-    from synthcap.motion.joint_sets import gather_tc21
-    from synthcap.motion.rest_frames import rest_frames
-    from synthcap.motion.totalcapture_gt import motion_from_globals
-
     stored = getattr(take, "joint_orientations", None)
     joints = np.asarray(take.joints[:], dtype=np.float64)
     if stored is not None:
         frames = np.asarray(stored[:], dtype=np.float64)
         motion = motion_from_globals(joints, frames, take.info.fps)
         return frames, rest_frames(motion.skeleton, motion).frames
-    spec = take.info.attrs.get("spec")
-    if spec is None:
+    motion = take.info.performer
+    if motion is None:
         raise _no_orientations(take, path)
-    from synthcap.synth.synthesis import TakeSpec, load_take_motion, tc21_positions
-
-    motion = load_take_motion(TakeSpec.from_dict(spec))
     positions = tc21_positions(motion)
     error = np.inf if positions.shape != joints.shape else float(np.nanmax(np.abs(positions - joints)))
     if not error <= ORIENTATION_CHECK_M:
         raise InputFormatError(
-            f"take {take.info.name!r} stores no joint_orientations and its spec's motion does not reproduce its "
+            f"take {take.info.name!r} stores no joint_orientations and its performer's motion does not reproduce its "
             f"joints (max difference {error:.3g} m, shapes {positions.shape} vs {joints.shape}): cannot write "
             "gt_skel_gbl_ori.txt",
             path,
@@ -216,13 +214,6 @@ def _rig_frames(take: Take, path: Path) -> tuple[np.ndarray, np.ndarray]:
     names = tuple(motion.skeleton.names)
     rest = gather_tc21(rest_frames(motion.skeleton, motion).frames[None], names)[0]
     return tc21_orientations(motion), rest
-
-
-def tc21_orientations(motion) -> np.ndarray:
-    """``(T, 21, 4)`` wxyz world orientations of the TC21 joints of ``motion`` (its name table)."""
-    from synthcap.motion.joint_sets import gather_tc21
-
-    return gather_tc21(motion.global_transforms()[1], tuple(motion.skeleton.names))
 
 
 def vicon_frames(frames: np.ndarray, rest: np.ndarray) -> np.ndarray:
@@ -239,7 +230,7 @@ def vicon_calibration(calibration: ImuCalibration, rest: np.ndarray) -> ImuCalib
 
 def check_take(take: Take, path: Path) -> None:
     """Raise InputFormatError naming the take unless it has all TotalCapture needs."""
-    if getattr(take, "joint_orientations", None) is None and take.info.attrs.get("spec") is None:
+    if getattr(take, "joint_orientations", None) is None and take.info.performer is None:
         raise _no_orientations(take, path)
     if take.rgb is None:
         raise InputFormatError(
@@ -320,14 +311,10 @@ def export_take(take: Take, path: Path, files: SequenceFiles) -> None:
 
 
 def _take_sources(take_paths_or_folder) -> list[Path]:
-    from synthcap.data.hdf5_take import take_paths
-
     return take_paths(take_paths_or_folder)
 
 
 def _read_info(path: Path):
-    from synthcap.data.hdf5_take import open_take
-
     take = open_take(path)
     try:
         check_take(take, path)
@@ -351,8 +338,6 @@ def export_totalcapture(
     ``overwrite``. Checks run on every take before any file is written.
     Returns one :class:`ExportedSequence` per take, in order; ``progress`` is called after each.
     """
-    from synthcap.data.hdf5_take import open_take
-
     if layout not in LAYOUTS:
         raise ConfigError(f"unknown layout {layout!r}; choose from {', '.join(LAYOUTS)}")
     subject_number(subject)
