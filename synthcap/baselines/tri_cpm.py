@@ -40,6 +40,7 @@ from synthcap.motion.joint_sets import JOINT_SETS
 from synthcap.vision.detector2d import Detections2D, detector_joints, simulate_detections
 from synthcap.vision.detector_config import DetectorConfig, config_from_dict, detector_preset
 from synthcap.vision.detector_track import simulate_track
+from synthcap.vision.openpose import spine_fractions
 
 DEFAULT_DETECTOR = "openpose_like"
 ROOT = "Hips"
@@ -101,9 +102,20 @@ def take_detector(take: Take, config: TriCpmConfig) -> DetectorConfig:
 
 
 def take_detections(take: Take, config: TriCpmConfig) -> Iterator[Detections2D]:
-    """The re-simulated 2D detections of every frame of ``take`` (the joints of
-    ``config.joint_set`` that the detector has; see the module docstring); joints missing
-    from the ground truth are never detected."""
+    """The re-simulated 2D detections of every frame of ``take`` (see the module docstring).
+
+    Args:
+        take: the take (its cameras, ground-truth joints, seed, recorded detector, labels if stored).
+        config: the joint set, detector override and seed override.
+
+    Yields:
+        One :class:`~synthcap.vision.detector2d.Detections2D` per frame, in order: pixels of
+        the joints of ``config.joint_set`` that the detector has, per view; joints missing
+        from the ground truth are never detected.
+
+    Raises:
+        InputFormatError: as :func:`take_detector`, or the take records no seed and none is given.
+    """
     detector, seed, segments = _detector_setup(take, config)
     names = JOINT_SETS[config.joint_set]
     gt = np.asarray(take.joints)[:, joint_indices(config.joint_set)]
@@ -133,8 +145,19 @@ def _take_track(take: Take, detector, seed: int, gt: np.ndarray, names: tuple[st
 
 
 def tri_cpm_predictions(take: Take, config: TriCpmConfig) -> np.ndarray:
-    """``(T, J, 3)`` Tri-CPM joints (world m, NaN where not triangulated) of a take from
-    :func:`take_detections`; absent joints filled or NaN as ``config.fill_absent`` says."""
+    """Tri-CPM: the triangulated strongest peaks of :func:`take_detections`.
+
+    Args:
+        take: the take.
+        config: the joint set, detector, seed, triangulation and ``fill_absent``.
+
+    Returns:
+        ``(T, J, 3)`` world joints, metres (NaN where not triangulated); joints the detector
+        lacks filled or NaN as ``config.fill_absent`` says.
+
+    Raises:
+        InputFormatError: as :func:`take_detections`.
+    """
     names = JOINT_SETS[config.joint_set]
     detector, _, _ = _detector_setup(take, config)
     kept = [names.index(n) for n in detector_joints(detector, names)]
@@ -150,8 +173,6 @@ def tri_cpm_predictions(take: Take, config: TriCpmConfig) -> np.ndarray:
 def fill_absent_spine(points: np.ndarray, names: tuple[str, ...], kept: list[int]) -> np.ndarray:
     """``points (T, J, 3)`` with every spine joint not in ``kept`` put on the line from Hips
     to Neck at :func:`~synthcap.vision.openpose.spine_fractions` (NaN where either end is)."""
-    from synthcap.vision.openpose import spine_fractions
-
     fractions = spine_fractions()
     fill = [j for j, n in enumerate(names) if j not in kept and n in fractions]
     if not fill or "Hips" not in names or "Neck" not in names:

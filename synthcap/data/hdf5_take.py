@@ -274,9 +274,19 @@ def _shapes_of(sample: Sample) -> dict[str, tuple[int, ...]]:
 
 
 def write_take(path: str | Path, take, progress=None) -> Path:
-    """Write a :class:`Take` or a :class:`~synthcap.synth.synthesis.TakeSynthesizer` to ``path`` atomically.
+    """Write a take to ``path`` atomically (a ``.partial`` file renamed when complete).
 
-    ``progress``: optional callable called with the number of frames just written (1 per frame).
+    Args:
+        path: the ``.h5`` file to write.
+        take: a :class:`Take` or anything with its per-frame interface, e.g. a
+            :class:`~synthcap.synth.synthesis.TakeSynthesizer` (frames streamed one by one).
+        progress: optional callable called with the number of frames just written (1 per frame).
+
+    Returns:
+        The final path.
+
+    Raises:
+        ConfigError: a frame's arrays do not have the take's shapes.
     """
     path = Path(path)
     if hasattr(take, "stream_samples"):  # each frame is written before the next is made
@@ -514,7 +524,17 @@ def open_take(path: str | Path) -> OpenTake:
 
 
 def read_take(path: str | Path) -> Take:
-    """Read a whole take file into memory (same checks as :func:`open_take`)."""
+    """Read a whole take file into memory.
+
+    Args:
+        path: the take file.
+
+    Returns:
+        The :class:`Take` (images float32 in [0, 1] for mattes / semantic, as :func:`open_take`).
+
+    Raises:
+        TakeFileError: as :func:`open_take`.
+    """
     path = Path(path)
     check_take_file(path)
     with h5py.File(path, "r") as f:
@@ -541,7 +561,11 @@ def read_pvh(path: str | Path) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def take_spec_of(path: str | Path) -> dict[str, Any] | None:
-    """The TakeSpec dict a synthetic take file was generated from (None for other takes)."""
+    """The TakeSpec dict a synthetic take file was generated from (None for other takes).
+
+    Raises:
+        TakeFileError: not a complete take file.
+    """
     check_take_file(path)
     with h5py.File(path, "r") as f:
         return json.loads(f.attrs["spec"])

@@ -24,6 +24,7 @@ import numpy as np
 from synthcap.data.hdf5_take import check_take_file, open_take, take_inputs_of
 from synthcap.data.provenance import NOT_RECORDED, canonical_json, inputs_digest
 from synthcap.motion.joint_sets import TC21_PARENTS
+from synthcap.render.contact_sheet import colourise_labels
 
 _CHANNEL_COLOURS = np.array([[1.0, 0.9, 0.2], [0.2, 0.6, 1.0], [1.0, 0.3, 0.3], [0.3, 1.0, 0.4], [1.0, 0.4, 1.0],
                              [0.3, 1.0, 1.0], [1.0, 0.6, 0.2]], np.float32)
@@ -124,12 +125,10 @@ def _semantic_rgb(channels: np.ndarray) -> np.ndarray:
 
 def contact_sheet_figure(take, frame: int):
     """A matplotlib Figure of ``frame`` of ``take`` (see the module doc)."""
-    import matplotlib
+    import matplotlib  # deferred: matplotlib is heavy
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from synthcap.render.contact_sheet import colourise_labels
 
     info, s = take.info, take.sample(frame)
     V = info.num_views

@@ -151,12 +151,13 @@ def take_path(out_dir: Path, spec: TakeSpec) -> Path:
     return out_dir / f"{spec.name}.h5"
 
 
-def take_changes(path: Path, spec: TakeSpec) -> tuple[str, ...] | None:
+def take_changes(path: Path, spec: TakeSpec, cache: dict | None = None) -> tuple[str, ...] | None:
     """Whether the take file ``path`` is what ``spec`` makes now.
 
     Args:
         path: the take's file (it may be missing).
         spec: the take as planned.
+        cache: loaded assets kept over one pass over many takes (:func:`~synthcap.synth.take_inputs.resolve_take_inputs`).
 
     Returns:
         ``()`` when the file is complete and its recorded input digest equals the digest of
@@ -168,7 +169,7 @@ def take_changes(path: Path, spec: TakeSpec) -> tuple[str, ...] | None:
     if not is_complete(path):
         return None
     try:
-        now = input_record(spec)
+        now = input_record(spec, cache=cache)
     except SynthcapError:
         return None
     stored = take_inputs_of(path)
@@ -239,8 +240,9 @@ def generate(
     mine = shard_takes(plan_takes(config), shard)
     summary = GenerateSummary(planned=len(mine))
     todo = []
+    assets: dict = {}  # each preset / rig / body / plate loaded once for this pass
     for spec in mine:
-        changes = take_changes(take_path(out, spec), spec)
+        changes = take_changes(take_path(out, spec), spec, assets)
         if changes == ():
             summary.skipped.append(spec.name)
             continue

@@ -286,12 +286,13 @@ def performer_record(spec: TakeSpec, motion: Motion) -> dict[str, Any]:
             "bone_lengths_m": np.linalg.norm(motion.skeleton.offsets[1:], axis=1).round(6).tolist()}
 
 
-def input_record(spec: TakeSpec, inputs: TakeInputs | None = None) -> dict[str, Any]:
+def input_record(spec: TakeSpec, inputs: TakeInputs | None = None, cache: dict | None = None) -> dict[str, Any]:
     """What a take made from ``spec`` records of its inputs (:mod:`synthcap.data.provenance`).
 
     Args:
         spec: the take.
         inputs: its loaded assets (default: :func:`~synthcap.synth.take_inputs.resolve_take_inputs`).
+        cache: passed to :func:`~synthcap.synth.take_inputs.resolve_take_inputs` (one pass over many specs).
 
     Returns:
         ``{"inputs": tables, "inputs_digest": sha256 hex, "spec": spec.to_dict(),
@@ -300,7 +301,7 @@ def input_record(spec: TakeSpec, inputs: TakeInputs | None = None) -> dict[str, 
     Raises:
         ConfigError, MotionFormatError: as :func:`~synthcap.synth.take_inputs.resolve_take_inputs`.
     """
-    inputs = resolve_take_inputs(spec) if inputs is None else inputs
+    inputs = resolve_take_inputs(spec, cache) if inputs is None else inputs
     tables = json.loads(json.dumps(inputs.tables(spec)))  # the JSON data the file stores (tuples as lists)
     return {"inputs": tables, "inputs_digest": inputs_digest(tables, spec.to_dict(), SYNTHESIS_VERSION),
             "spec": spec.to_dict(), "synthesis_version": SYNTHESIS_VERSION}

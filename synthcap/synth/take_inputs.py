@@ -86,11 +86,13 @@ class TakeInputs:
                            "files": [{"path": p, "sha256": h} for p, h in sorted(self.motion_files.items())]}}
 
 
-def resolve_take_inputs(spec: Any) -> TakeInputs:
+def resolve_take_inputs(spec: Any, cache: dict | None = None) -> TakeInputs:
     """Load every asset ``spec`` names.
 
     Args:
         spec: the take's :class:`~synthcap.synth.synthesis.TakeSpec`.
+        cache: a dict kept over many specs of one pass (a generator's resume check): each
+            asset is then loaded once per name and size (None: load everything now).
 
     Returns:
         The :class:`TakeInputs` the synthesizer makes the take from.
@@ -100,18 +102,26 @@ def resolve_take_inputs(spec: Any) -> TakeInputs:
             file is invalid.
         MotionFormatError: a motion file the source names cannot be read.
     """
+    cache = {} if cache is None else cache
+
+    def load(loader, *args):
+        key = (loader.__name__, *args)
+        if key not in cache:
+            cache[key] = loader(*args)
+        return cache[key]
+
     named = spec.rig != RANDOM_RIG
     detector = None
     if spec.detector != "none":
-        preset = detector_preset(spec.detector)
+        preset = load(detector_preset, spec.detector)
         detector = dataclasses.replace(preset, sigma_scale=preset.sigma_scale * spec.semantic_sigma)
     return TakeInputs(
-        imu=resolve_config(spec.imu_preset),
-        body=load_body_shape(spec.body),
-        rig=read_rig(spec.rig) if named else None,
-        cameras=tuple(load_rig(spec.rig, spec.width, spec.height_px)) if named else None,
-        plate=read_plate(spec.plate),
-        faults=load_fault_config(spec.faults),
+        imu=load(resolve_config, spec.imu_preset),
+        body=load(load_body_shape, spec.body),
+        rig=load(read_rig, spec.rig) if named else None,
+        cameras=tuple(load(load_rig, spec.rig, spec.width, spec.height_px)) if named else None,
+        plate=load(read_plate, spec.plate),
+        faults=load(load_fault_config, spec.faults),
         detector=detector,
         occluders=OccluderConfig(count=spec.occluders),
         centring=CentringConfig(),
