@@ -3,12 +3,15 @@ root-relative joint stream the Tri-CPM-LSTM baseline reads.
 
 Take files do not store detections, so they are *re-simulated* from each take's
 ground-truth joints: :func:`~synthcap.vision.detector2d.simulate_detections` with the
-detector preset (default: the take's own ``spec.detector``; ``openpose_like`` when it had
-none) and, per frame, the Generator ``frame_rng(seed, "detector", t)`` of
-:mod:`synthcap.synth.synthesis` (seed: the take's, unless given); a preset with errors that
-persist over frames also gets the take's :class:`~synthcap.vision.detector_track.DetectorTrack`,
-drawn as the synthesizer draws it (``take_rng(seed, "detector_track")``, the take's props
-from ``attrs["props"]``). When the take stores part labels, occlusion is decided from them
+detector the take was made with (default: the resolved detector table the take records,
+``attrs["inputs"]["detector"]`` (:mod:`synthcap.data.provenance`), so a later change of a
+shipped preset does not change the baseline of an existing take; a preset named in
+:class:`TriCpmConfig` instead; ``openpose_like`` for a take without detector or a real take)
+and, per frame, the Generator ``frame_rng(seed, "detector", t)`` of
+:mod:`synthcap.random_streams` that the synthesizer drew from (seed: the take's, unless
+given); a preset with errors that persist over frames also gets the take's
+:class:`~synthcap.vision.detector_track.DetectorTrack`, drawn as the synthesizer draws it
+(``take_rng(seed, "detector_track")``, the take's props from ``attrs["props"]``). When the take stores part labels, occlusion is decided from them
 (the synthesizer's ``occlusion = "labels"`` mode, whose detections this reproduces exactly
 for tc17); without labels no joint counts as occluded, so only the detector's random
 misses, jitter, swaps and clutter apply.
@@ -32,10 +35,12 @@ import numpy as np
 from synthcap.random_streams import frame_rng, take_rng
 from synthcap.baselines.triangulation import TriangulationConfig, Triangulator, strongest_peaks
 from synthcap.data.sample import Take, joint_indices
-from synthcap.errors import InputFormatError
+from synthcap.errors import ConfigError, InputFormatError
 from synthcap.motion.joint_sets import JOINT_SETS
 from synthcap.vision.detector2d import Detections2D, detector_joints, simulate_detections
+from synthcap.vision.detector_config import DetectorConfig, config_from_dict, detector_preset
 from synthcap.vision.detector_track import simulate_track
+from synthcap.vision.openpose import spine_fractions
 
 DEFAULT_DETECTOR = "openpose_like"
 ROOT = "Hips"
@@ -57,21 +62,60 @@ class TriCpmConfig:
 
 
 def _detector_setup(take: Take, config: TriCpmConfig):
-    from synthcap.vision.detector2d import detector_preset
-
     spec = take.info.attrs.get("spec", {}) or {}
-    name = config.detector or spec.get("detector") or DEFAULT_DETECTOR
-    name = DEFAULT_DETECTOR if name == "none" else name
     seed = config.seed if config.seed is not None else take.info.attrs.get("seed", spec.get("seed"))
     if seed is None:
         raise InputFormatError(f"take {take.info.name!r} records no seed: give the detector seed explicitly")
-    return detector_preset(name), int(seed), tuple(take.info.attrs.get("segment_names", ()))
+    return take_detector(take, config), int(seed), tuple(take.info.attrs.get("segment_names", ()))
+
+
+def take_detector(take: Take, config: TriCpmConfig) -> DetectorConfig:
+    """The detector of the re-simulated detections.
+
+    Args:
+        take: the take.
+        config: ``config.detector`` names a preset that replaces the take's own.
+
+    Returns:
+        ``config.detector``'s preset; else the detector table the synthetic take recorded
+        (``attrs["inputs"]["detector"]``: the preset as the synthesizer used it); else (a
+        take made without a detector, or a real take) the ``openpose_like`` preset.
+
+    Raises:
+        InputFormatError: a synthetic take made with a detector that records no detector
+            table (made by an older synthcap), or whose table does not load.
+    """
+    if config.detector:
+        return detector_preset(config.detector)
+    attrs = take.info.attrs if isinstance(take.info.attrs, dict) else {}
+    spec = attrs.get("spec") or {}
+    if take.info.source != "synthetic" or spec.get("detector", "none") == "none":
+        return detector_preset(DEFAULT_DETECTOR)
+    table = (attrs.get("inputs") or {}).get("detector")
+    if table is None:
+        raise InputFormatError(f"take {take.info.name!r} records no detector table (made by an older synthcap): "
+                               "generate it again, or name the detector preset (TriCpmConfig.detector)")
+    try:
+        return config_from_dict(table, f"take {take.info.name!r}: attrs['inputs']['detector']")
+    except ConfigError as exc:
+        raise InputFormatError(f"take {take.info.name!r}: its recorded detector table does not load: {exc}") from None
 
 
 def take_detections(take: Take, config: TriCpmConfig) -> Iterator[Detections2D]:
-    """The re-simulated 2D detections of every frame of ``take`` (the joints of
-    ``config.joint_set`` that the detector has; see the module docstring); joints missing
-    from the ground truth are never detected."""
+    """The re-simulated 2D detections of every frame of ``take`` (see the module docstring).
+
+    Args:
+        take: the take (its cameras, ground-truth joints, seed, recorded detector, labels if stored).
+        config: the joint set, detector override and seed override.
+
+    Yields:
+        One :class:`~synthcap.vision.detector2d.Detections2D` per frame, in order: pixels of
+        the joints of ``config.joint_set`` that the detector has, per view; joints missing
+        from the ground truth are never detected.
+
+    Raises:
+        InputFormatError: as :func:`take_detector`, or the take records no seed and none is given.
+    """
     detector, seed, segments = _detector_setup(take, config)
     names = JOINT_SETS[config.joint_set]
     gt = np.asarray(take.joints)[:, joint_indices(config.joint_set)]
@@ -101,8 +145,19 @@ def _take_track(take: Take, detector, seed: int, gt: np.ndarray, names: tuple[st
 
 
 def tri_cpm_predictions(take: Take, config: TriCpmConfig) -> np.ndarray:
-    """``(T, J, 3)`` Tri-CPM joints (world m, NaN where not triangulated) of a take from
-    :func:`take_detections`; absent joints filled or NaN as ``config.fill_absent`` says."""
+    """Tri-CPM: the triangulated strongest peaks of :func:`take_detections`.
+
+    Args:
+        take: the take.
+        config: the joint set, detector, seed, triangulation and ``fill_absent``.
+
+    Returns:
+        ``(T, J, 3)`` world joints, metres (NaN where not triangulated); joints the detector
+        lacks filled or NaN as ``config.fill_absent`` says.
+
+    Raises:
+        InputFormatError: as :func:`take_detections`.
+    """
     names = JOINT_SETS[config.joint_set]
     detector, _, _ = _detector_setup(take, config)
     kept = [names.index(n) for n in detector_joints(detector, names)]
@@ -118,8 +173,6 @@ def tri_cpm_predictions(take: Take, config: TriCpmConfig) -> np.ndarray:
 def fill_absent_spine(points: np.ndarray, names: tuple[str, ...], kept: list[int]) -> np.ndarray:
     """``points (T, J, 3)`` with every spine joint not in ``kept`` put on the line from Hips
     to Neck at :func:`~synthcap.vision.openpose.spine_fractions` (NaN where either end is)."""
-    from synthcap.vision.openpose import spine_fractions
-
     fractions = spine_fractions()
     fill = [j for j, n in enumerate(names) if j not in kept and n in fractions]
     if not fill or "Hips" not in names or "Neck" not in names:
@@ -170,4 +223,5 @@ def tri_cpm_stream(points: np.ndarray, joint_set: str = "tc17") -> tuple[np.ndar
     return _hold_last_valid(points - root[:, None]), root
 
 
-__all__ = ["TriCpmConfig", "fill_absent_spine", "stream_root", "take_detections", "tri_cpm_predictions", "tri_cpm_stream"]
+__all__ = ["TriCpmConfig", "fill_absent_spine", "stream_root", "take_detections", "take_detector", "tri_cpm_predictions",
+           "tri_cpm_stream"]
