@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from synthcap.motion import rig_tables
+from synthcap.motion import joint_sets
 from synthcap.motion.bvh import load_bvh
 from synthcap.motion.joint_sets import IMU_SEGMENTS, TC16, TC17, TC21, NameTable, NameTableError, find_name_table
 from synthcap.motion.skeleton import Skeleton
@@ -24,7 +24,7 @@ RIG_OF = {
     "pymo_walk_120hz.bvh": "pymo",
     "bandai1/dataset-1_walk_normal_001.bvh": "bandai",
 }
-# TC names that share one rig joint, as documented in rig_tables.py (anything else is a bug)
+# TC names that share one rig joint, as documented in joint_sets.py (anything else is a bug)
 REUSED = {
     "cmu_bvh": [],
     "mixamo": [],
@@ -42,7 +42,7 @@ def by_name(positions: np.ndarray, names: tuple[str, ...]) -> dict[str, np.ndarr
 
 @pytest.mark.parametrize("rig", sorted(REUSED))
 def test_reuse_is_only_where_documented(rig):
-    table = rig_tables.NAME_TABLES[rig]
+    table = joint_sets.NAME_TABLES[rig]
     groups: dict[str, list[str]] = {}
     for tc, src in table.targets.items():
         groups.setdefault(src, []).append(tc)
@@ -93,7 +93,7 @@ FORWARD_BANDAI = [f"bandai1/{p.name}" for p in BANDAI if p.name.split("_")[1] in
 def test_left_is_on_the_left_and_head_on_top(rel):
     motion = load_bvh(MOCAP / rel)
     table = find_name_table(motion.skeleton.names)
-    j = by_name(rig_tables.joint_set_positions(motion, joint_set=TC21_MAPPED, table=table.rig), TC21_MAPPED)
+    j = by_name(joint_sets.joint_set_positions(motion, joint_set=TC21_MAPPED, table=table.rig), TC21_MAPPED)
     left = np.cross([0.0, 0.0, 1.0], facing(motion, table))
     for limb in ("UpLeg", "Arm", "Hand"):  # feet cross the midline in running
         side = np.sum((j["Left" + limb] - j["Right" + limb]) * left, axis=1)
@@ -111,7 +111,7 @@ def test_left_is_on_the_left_and_head_on_top(rel):
 def test_head_is_highest_in_rest_pose(rel):
     """Bandai's rest pose has its bones along X (not standing); the others stand."""
     motion = load_bvh(MOCAP / rel)
-    rest = rig_tables.joint_set_positions(motion.skeleton.rest_positions(), motion.skeleton, "tc17")[0]
+    rest = joint_sets.joint_set_positions(motion.skeleton.rest_positions(), motion.skeleton, "tc17")[0]
     assert int(np.argmax(rest[:, 2])) == TC17.index("Head")
 
 
@@ -119,7 +119,7 @@ def test_head_is_highest_in_rest_pose(rel):
 def test_every_bandai_clip_resolves():
     for path in BANDAI[::7]:
         motion = load_bvh(path)
-        assert rig_tables.joint_set_positions(motion, joint_set="tc16").shape == (motion.num_frames, 16, 3)
+        assert joint_sets.joint_set_positions(motion, joint_set="tc16").shape == (motion.num_frames, 16, 3)
 
 
 @needs_data
@@ -127,17 +127,17 @@ def test_joint_set_positions_inputs():
     motion = load_bvh(MOCAP / "cmu_09_08.bvh")
     sk = motion.skeleton
     full = motion.joint_positions()
-    from_motion = rig_tables.joint_set_positions(motion, joint_set="tc16")
-    from_array = rig_tables.joint_set_positions(full, sk, "tc16", table=rig_tables.CMU_BVH)
+    from_motion = joint_sets.joint_set_positions(motion, joint_set="tc16")
+    from_array = joint_sets.joint_set_positions(full, sk, "tc16", table=joint_sets.CMU_BVH)
     assert from_motion.shape == (motion.num_frames, 16, 3)
     assert np.array_equal(from_motion, from_array)
     assert np.array_equal(from_motion[:, TC16.index("Neck")], full[:, sk.index("Neck1")])
-    one = rig_tables.joint_set_positions(full[3], sk, ("LeftHand", "Head"))
+    one = joint_sets.joint_set_positions(full[3], sk, ("LeftHand", "Head"))
     assert np.array_equal(one[0], full[3, [sk.index("LeftHand"), sk.index("Head")]])
     with pytest.raises(ValueError, match="expected"):
-        rig_tables.joint_set_positions(full[:, :5], sk)
+        joint_sets.joint_set_positions(full[:, :5], sk)
     with pytest.raises(NameTableError, match="unknown name table"):
-        rig_tables.joint_set_positions(motion, table="nope")
+        joint_sets.joint_set_positions(motion, table="nope")
 
 
 def test_missing_joint_is_a_name_table_error():
@@ -146,10 +146,10 @@ def test_missing_joint_is_a_name_table_error():
         find_name_table(sk.names)
     assert find_name_table(sk.names, required=False) is None
     with pytest.raises(NameTableError, match="which the skeleton lacks"):
-        rig_tables.joint_set_positions(np.zeros((2, 3)), sk, "tc17", table=rig_tables.BANDAI)
+        joint_sets.joint_set_positions(np.zeros((2, 3)), sk, "tc17", table=joint_sets.BANDAI)
 
 
 def test_mixamo_prefix_variants():
-    table = rig_tables.mixamo_table("mixamorig1:", rig="mixamo1")
+    table = joint_sets.mixamo_table("mixamorig1:", rig="mixamo1")
     assert table.targets["Spine3"] == "mixamorig1:Spine2"
-    assert set(rig_tables.MIXAMO.targets) == set(table.targets)
+    assert set(joint_sets.MIXAMO.targets) == set(table.targets)

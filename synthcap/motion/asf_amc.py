@@ -45,7 +45,7 @@ from scipy.spatial.transform import Rotation
 
 from synthcap import rotations
 from synthcap.errors import MotionFormatError
-from synthcap.motion.joint_sets import NameTable, register_name_table
+from synthcap.motion.joint_sets import CMU_NAME_TABLE  # noqa: F401  (its public home was here)
 from synthcap.motion.skeleton import Motion, Skeleton
 from synthcap.text_input import all_numbers, parse_count, parse_float, parse_floats, read_text
 
@@ -57,37 +57,6 @@ END_SITE_SUFFIX = "_end"
 MAX_ABS_VALUE = 1e6  # file units or angle units: a million is corruption, not a body
 MAX_BONES = 1000
 MAX_FRAMES = 1_000_000
-
-# CMU bones (ASF) = dm_control humanoid_CMU bodies. A bone's joint sits at its start, so
-# e.g. LeftForeArm (elbow) is the start of lradius and LeftHand (wrist) that of lwrist.
-# Spine2 has no CMU counterpart between upperback and thorax and is left out.
-CMU_NAME_TABLE = register_name_table(
-    NameTable(
-        "cmu_asf",
-        {
-            "Hips": "root",
-            "Spine": "lowerback",
-            "Spine1": "upperback",
-            "Spine3": "thorax",
-            "Neck": "lowerneck",
-            "Head": "head",
-            "RightShoulder": "rclavicle",
-            "RightArm": "rhumerus",
-            "RightForeArm": "rradius",
-            "RightHand": "rwrist",
-            "LeftShoulder": "lclavicle",
-            "LeftArm": "lhumerus",
-            "LeftForeArm": "lradius",
-            "LeftHand": "lwrist",
-            "RightUpLeg": "rfemur",
-            "RightLeg": "rtibia",
-            "RightFoot": "rfoot",
-            "LeftUpLeg": "lfemur",
-            "LeftLeg": "ltibia",
-            "LeftFoot": "lfoot",
-        },
-    )
-)
 
 
 @dataclass(frozen=True)

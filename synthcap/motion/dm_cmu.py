@@ -10,7 +10,7 @@ walker's ``model`` attribute names its MJCF (1: ``humanoid_CMU_V2019.xml``, 4:
 groups rescale body subtrees as ``dm_control.locomotion.mocap.walkers`` does.
 
 The synthcap skeleton has one joint per walker body (same names as the CMU ASF bones, so
-:data:`synthcap.motion.asf_amc.CMU_NAME_TABLE` applies), plus an end site at the tip of
+:data:`synthcap.motion.joint_sets.CMU_NAME_TABLE` applies), plus an end site at the tip of
 each leaf body estimated from its geoms. Joint frames are chosen so that the identity pose
 is the walker's zero pose standing upright in the Z-up world (like BVH and ASF rest
 poses): a body's MuJoCo frame is ``B = G * Q`` with ``G`` the synthcap joint orientation
@@ -32,7 +32,8 @@ import numpy as np
 from synthcap import rotations
 from synthcap.errors import InputFormatError, MotionFormatError, SynthcapError
 from synthcap.hdf5_input import check_global_heaps
-from synthcap.motion.asf_amc import CMU_NAME_TABLE, END_SITE_SUFFIX
+from synthcap.motion.asf_amc import END_SITE_SUFFIX
+from synthcap.motion.joint_sets import CMU_NAME_TABLE
 from synthcap.motion.skeleton import Motion, Skeleton
 
 __all__ = ["CMU_NAME_TABLE", "CmuWalker", "cmu_walker", "list_clips", "load_dm_cmu"]
