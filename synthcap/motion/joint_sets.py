@@ -27,6 +27,7 @@ Every rig table covers ``tc17``, ``tc16`` and the 13 IMU segments.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Iterable
 
 import numpy as np
 
@@ -140,19 +141,26 @@ def register_name_table(table: NameTable) -> NameTable:
     return table
 
 
-def find_name_table(skeleton_names: tuple[str, ...], required: bool = True) -> NameTable | None:
-    """The registered table that fits ``skeleton_names`` best.
+def find_name_table(
+    skeleton_names: tuple[str, ...], required: bool = True, tables: Iterable[NameTable] | None = None
+) -> NameTable | None:
+    """The registered table (or the one of ``tables``) that fits ``skeleton_names`` best.
 
     Among the tables whose source joints all exist, the one using the most distinct source
     joints wins, then the one covering the most TC21 joints (a rig whose names are a subset
     of another's, like pymo's of CMU's, would tie on TC21 coverage alone). The tables of the
     rigs are all registered when this module is imported.
 
+    Args:
+        skeleton_names: the skeleton's joint names.
+        required: raise when no table fits (else return ``None``).
+        tables: the candidates; ``None`` for every registered table, in registration order.
+
     Raises:
         NameTableError: no table fits and ``required``; otherwise ``None`` is returned.
     """
     names = tuple(skeleton_names)
-    fits = [t for t in NAME_TABLES.values() if t.matches(names)]
+    fits = [t for t in (NAME_TABLES.values() if tables is None else tables) if t.matches(names)]
     if not fits:
         if not required:
             return None
