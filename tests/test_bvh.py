@@ -50,7 +50,8 @@ def test_shared_clip_imports(name):
     result = bvh.import_bvh(path)
     motion = result.motion
     assert result.units == units and result.up == "y"
-    assert motion.num_frames == declared_frames(path)
+    tpose = 1 if name.startswith("cmu_") else 0  # cgspeed's synthetic first frame is dropped
+    assert result.skipped_frames == tpose and motion.num_frames == declared_frames(path) - tpose
     assert motion.fps == fps
     assert 1.4 <= result.height_m <= 2.1
     head_z, feet_z = head_and_feet_z(motion)
@@ -131,7 +132,7 @@ def test_forward_kinematics_matches_matrix_reference(rel):
     raw = bvh.read_bvh(MOCAP / rel)
     result = bvh.convert_bvh(raw)
     got = result.motion.joint_positions()
-    want = reference_positions(raw, result.scale)
+    want = reference_positions(raw, result.scale)[result.skipped_frames:]
     ref_names = [j.name for j in raw.joints]
     idx = [ref_names.index(n) for n in result.motion.skeleton.names]
     assert np.abs(got - want[:, idx]).max() < 1e-9
@@ -444,8 +445,9 @@ def test_placeholder_root_is_merged_exactly():
 
 @pytest.mark.skipif(not MOCAP.exists(), reason="shared mocap folder missing")
 def test_skip_frames_drops_cmu_tpose():
-    full = bvh.load_bvh(MOCAP / "cmu_02_03.bvh")
-    trimmed = bvh.load_bvh(MOCAP / "cmu_02_03.bvh", skip_frames=bvh.CMU_TPOSE_FRAMES)
+    full = bvh.load_bvh(MOCAP / "cmu_02_03.bvh", skip_frames=0)
+    trimmed = bvh.load_bvh(MOCAP / "cmu_02_03.bvh")  # skip_frames=None: the T-pose frame found and dropped
+    assert trimmed.num_frames == bvh.load_bvh(MOCAP / "cmu_02_03.bvh", skip_frames=bvh.CMU_TPOSE_FRAMES).num_frames
     assert trimmed.num_frames == full.num_frames - 1
     assert np.allclose(trimmed.rotations, full.rotations[1:])
     assert np.allclose(trimmed.root_positions, full.root_positions[1:])

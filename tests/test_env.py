@@ -20,10 +20,11 @@ from synthcap.envs import ENTRY_POINT, ENV_ID, MAX_EPISODE_STEPS, register_envs 
 from synthcap.envs.mocap_replay import (  # noqa: E402
     ESTIMATE_COLOUR,
     GT_COLOUR,
-    TC17_PARENTS,
     MocapReplayEnv,
 )
 from synthcap.errors import ConfigError, InputFormatError  # noqa: E402
+from synthcap.eval.metrics import joint_distances, mpjpe  # noqa: E402
+from synthcap.eval.plots import joint_set_bones  # noqa: E402
 from synthcap.motion.joint_sets import TC17  # noqa: E402
 
 SHORT = ("procedural:random?seconds=1&seed=0", "procedural:random?seconds=1&seed=1")
@@ -47,11 +48,27 @@ def test_registration_is_idempotent_and_points_at_the_env():
     assert spec.max_episode_steps == MAX_EPISODE_STEPS
 
 
-def test_tc17_parents_form_a_tree_rooted_at_the_hips():
-    assert TC17_PARENTS[TC17.index("Hips")] == -1
-    assert (TC17_PARENTS >= 0).sum() == len(TC17) - 1
-    assert TC17[TC17_PARENTS[TC17.index("LeftForeArm")]] == "LeftArm"
-    assert TC17[TC17_PARENTS[TC17.index("Neck")]] == "Spine3"
+def test_the_env_draws_the_bones_of_eval_a_tree_rooted_at_the_hips():
+    bones = dict(joint_set_bones("tc17"))  # what render() draws: eval.plots' bones, not a copy
+    assert len(bones) == len(TC17) - 1 and TC17.index("Hips") not in bones
+    assert TC17[bones[TC17.index("LeftForeArm")]] == "LeftArm"
+    assert TC17[bones[TC17.index("Neck")]] == "Spine3"
+
+
+def test_reward_and_info_mpjpe_are_the_metres_mpjpe_of_the_action_against_the_scored_truth(env):
+    """The env scores with eval.metrics' joint distances: -mean |action - truth| over the 17
+    root-relative joints, exactly (the value the env computed before it shared the code)."""
+    rng = np.random.default_rng(5)
+    _, info = env.reset(seed=2)
+    for _ in range(5):
+        truth = info["joints_tc17"]
+        action = (truth + rng.normal(0.0, 0.08, truth.shape)).astype(np.float32)
+        _, reward, _, _, info = env.step(action)
+        expected = float(np.linalg.norm(action.astype(np.float64) - truth, axis=-1).mean())
+        assert info["mpjpe"] == expected and reward == -expected
+        assert reward == -joint_distances(action, truth).mean()
+        # the evaluation MPJPE (mm, over the joints as given) agrees to rounding
+        assert mpjpe(action[None], truth[None], root_relative_errors=False) == pytest.approx(1000 * expected, rel=1e-12)
 
 
 def test_check_env_passes_without_warnings():
@@ -155,6 +172,7 @@ def test_procedural_sources_without_seed_get_a_drawn_one():
         (dict(faults=("nowhere",)), "nowhere"),
         (dict(bodies=("nowhere",)), "nowhere"),
         (dict(motions=()), "motions"),
+        (dict(motions=("nowhere/clip.bvh",)), r"MocapReplayEnv.motions: nowhere/clip.bvh: no such motion file"),
         (dict(width=0), "width and height"),
         (dict(semantic_mode="nowhere"), "semantic"),
         (dict(detector="nowhere"), "nowhere"),

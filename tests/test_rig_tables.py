@@ -102,8 +102,9 @@ def test_left_is_on_the_left_and_head_on_top(rel):
     z0 = {n: p[0, 2] for n, p in j.items()}
     assert z0["Head"] == max(z0[n] for n in TC17)
     assert z0["Head"] > z0["Neck"] >= z0["Spine3"] >= z0["Spine1"] >= z0["Spine"] > z0["Hips"] - 0.01
-    for side in ("Left", "Right"):
-        assert z0["Hips"] > z0[side + "Leg"] > z0[side + "Foot"]
+    for side in ("Left", "Right"):  # a leg in stance (its foot at its lowest; a runner's swing foot may be above the knee)
+        stance = {n: p[np.argmin(j[side + "Foot"][:, 2]), 2] for n, p in j.items()}
+        assert stance["Hips"] > stance[side + "Leg"] > stance[side + "Foot"]
 
 
 @needs_data

@@ -75,10 +75,11 @@ def test_replay_cli_prints_summary_and_writes_joints(tmp_path, capsys):
     out = tmp_path / "joints.npz"
     assert main(["replay", str(MOCAP / "cmu_09_08.bvh"), "--out", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "frames      65 at 60 Hz" in text and "max |MuJoCo - numpy FK|" in text
+    # 128 captured frames at 120 Hz (the synthetic T-pose frame 1 of the cgspeed file is dropped)
+    assert "frames      64 at 60 Hz" in text and "max |MuJoCo - numpy FK|" in text
     with np.load(out) as data:
-        assert data["tc17_positions"].shape == (65, 17, 3)
-        assert data["tc16_positions"].shape == (65, 16, 3)
+        assert data["tc17_positions"].shape == (64, 17, 3)
+        assert data["tc16_positions"].shape == (64, 16, 3)
 
 
 def test_replay_cli_reports_bad_file_without_traceback(tmp_path, capsys):

@@ -85,18 +85,19 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from dataclasses import dataclass  # noqa: E402
 from typing import Any, Sequence  # noqa: E402
 
-import cv2  # noqa: E402
 import gymnasium  # noqa: E402
 import numpy as np  # noqa: E402
 from gymnasium import spaces  # noqa: E402
 from gymnasium.error import ResetNeeded  # noqa: E402
 
-from synthcap.cameras.model import Camera  # noqa: E402
 from synthcap.cameras.rigs import read_rig  # noqa: E402
 from synthcap.data.sample import ROOT_JOINT, Sample, joint_indices  # noqa: E402
 from synthcap.synth.synthesis import RANDOM_RIG, TakeSpec, TakeSynthesizer  # noqa: E402
-from synthcap.errors import ConfigError, InputFormatError  # noqa: E402
-from synthcap.motion.joint_sets import IMU_NAMES, TC17, TC21, TC21_PARENTS  # noqa: E402
+from synthcap.errors import ConfigError, InputFormatError, MotionFormatError  # noqa: E402
+from synthcap.eval.metrics import joint_distances  # noqa: E402
+from synthcap.eval.plots import draw_skeleton, joint_set_bones, project_skeleton  # noqa: E402
+from synthcap.motion.formats import check_source  # noqa: E402
+from synthcap.motion.joint_sets import IMU_NAMES, TC17, TC21  # noqa: E402
 from synthcap.motion.procedural.query import MAX_SEED, is_procedural, parse_procedural  # noqa: E402
 from synthcap.solve.solved_imu import calibrated_sensors, usable_samples  # noqa: E402
 from synthcap.solve.validity import sensors_trust  # noqa: E402
@@ -115,43 +116,7 @@ GT_COLOUR = (0, 220, 0)
 ESTIMATE_COLOUR = (230, 30, 30)
 _ROOT = TC21.index(ROOT_JOINT)
 _TC17 = joint_indices("tc17")
-
-
-def tc17_parents() -> np.ndarray:
-    """``(17,)`` parent of each ``tc17`` joint within ``tc17`` (its nearest TC21 ancestor in the set; -1 for the root)."""
-    inside = {TC21.index(n): k for k, n in enumerate(TC17)}
-    parents = []
-    for name in TC17:
-        j = TC21_PARENTS[TC21.index(name)]
-        while j >= 0 and j not in inside:
-            j = TC21_PARENTS[j]
-        parents.append(inside.get(j, -1))
-    return np.array(parents, dtype=np.int64)
-
-
-TC17_PARENTS = tc17_parents()
-
-
-def mpjpe(estimate: np.ndarray, truth: np.ndarray) -> float:
-    """Mean per-joint position error (metres) between two ``(J, 3)`` joint arrays."""
-    return float(np.linalg.norm(np.asarray(estimate, np.float64) - truth, axis=-1).mean())
-
-
-def draw_skeleton(image: np.ndarray, camera: Camera, joints: np.ndarray, colour: tuple[int, int, int],
-                  parents: np.ndarray = TC17_PARENTS) -> np.ndarray:
-    """Draw bones and joints of ``joints (J, 3)`` (world metres) projected by ``camera`` onto
-    ``image (H, W, 3)`` uint8 RGB in place; bones with an end behind the camera are skipped."""
-    proj = camera.project(np.asarray(joints, np.float64))
-    ok = proj.in_front & np.isfinite(proj.pixels).all(axis=-1)
-    shift = 4  # sub-pixel line positions: coordinates in 1/16 pixel
-    points = np.round(np.where(ok[:, None], proj.pixels, 0.0) * (1 << shift)).astype(np.int64)
-    radius = max(1, round(min(image.shape[:2]) / 90))
-    for j, p in enumerate(parents):
-        if ok[j] and p >= 0 and ok[p]:
-            cv2.line(image, tuple(map(int, points[j])), tuple(map(int, points[p])), colour, 1, cv2.LINE_AA, shift)
-    for j in np.flatnonzero(ok):
-        cv2.circle(image, tuple(map(int, points[j])), radius << shift, colour, -1, cv2.LINE_AA, shift)
-    return image
+_TC17_BONES = joint_set_bones("tc17")
 
 
 @dataclass(frozen=True)
@@ -186,14 +151,15 @@ def _choices(name: str, values: Sequence[str] | str) -> tuple[str, ...]:
 
 
 def _check_motion(where: str, source: object) -> str:
-    """``source`` if it is a non-empty string (a procedural one with a valid query)."""
+    """``source`` if it is a non-empty string that a registered motion format reads
+    (:func:`~synthcap.motion.formats.check_source`: a file or folder that exists, a
+    procedural source with a valid query)."""
     if not (isinstance(source, str) and source):
         raise ConfigError(f"{where}: a motion source must be a non-empty string, got {source!r}")
-    if is_procedural(source):
-        try:
-            parse_procedural(source)
-        except ConfigError as exc:
-            raise ConfigError(f"{where}: {exc}") from None
+    try:
+        check_source(source)
+    except (ConfigError, MotionFormatError) as exc:
+        raise ConfigError(f"{where}: {exc}") from None
     return source
 
 
@@ -439,7 +405,7 @@ class MocapReplayEnv(gymnasium.Env):
             raise ResetNeeded("MocapReplayEnv.step: call reset() first (the episode has not started or has ended)")
         estimate = self._action(action)
         scored = self._sample
-        error = mpjpe(estimate, scored.joint_set("tc17", root_relative=True))
+        error = float(joint_distances(estimate, scored.joint_set("tc17", root_relative=True)).mean())  # MPJPE, metres
         self._scored = (scored, estimate)
         self._ended = scored.index == self._synth.num_frames - 1
         if not self._ended:
@@ -498,10 +464,13 @@ class MocapReplayEnv(gymnasium.Env):
         sample, estimate = self._scored if self._scored is not None else (self._sample, None)
         camera = sample.take.cameras[self.render_view]
         image = np.array(sample.rgb[self.render_view], dtype=np.uint8)
-        root = sample.joints[_ROOT]
-        draw_skeleton(image, camera, sample.joint_set("tc17"), GT_COLOUR)
+        skeletons = [(sample.joint_set("tc17"), GT_COLOUR)]
         if estimate is not None:
-            draw_skeleton(image, camera, estimate + root, ESTIMATE_COLOUR)
+            skeletons.append((estimate + sample.joints[_ROOT], ESTIMATE_COLOUR))
+        radius = max(1, round(min(image.shape[:2]) / 90))
+        for joints, colour in skeletons:
+            pixels, drawn = project_skeleton(camera, joints)
+            draw_skeleton(image, pixels, _TC17_BONES, colour, drawn, thickness=1, radius=radius)
         return image
 
     def close(self) -> None:
@@ -577,4 +546,4 @@ def _copy(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {k: v.copy() for k, v in obs.items()}
 
 
-__all__ = ["DEFAULT_MOTIONS", "DEFAULT_BODIES", "MocapReplayEnv", "TC17_PARENTS", "draw_skeleton", "mpjpe", "tc17_parents"]
+__all__ = ["DEFAULT_MOTIONS", "DEFAULT_BODIES", "MocapReplayEnv"]

@@ -98,6 +98,12 @@ def _nanmean(a: np.ndarray, axis: int) -> np.ndarray:
         return np.where(n > 0, np.where(ok, a, 0.0).sum(axis=axis) / n, np.nan)
 
 
+def joint_distances(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
+    """Euclidean distance ``(..., J)`` between joints ``(..., J, 3)`` of ``pred`` and ``gt``,
+    in their unit (metres), as given (no root alignment, NaN stays NaN)."""
+    return np.linalg.norm(np.asarray(pred, dtype=np.float64) - np.asarray(gt, dtype=np.float64), axis=-1)
+
+
 def joint_errors(pred: np.ndarray, gt: np.ndarray, root_relative_errors: bool = True, root: int = ROOT_INDEX,
                  joint_names: Sequence[str] = ()) -> JointErrors:
     """Euclidean joint errors in mm of ``pred`` against ``gt`` (both ``(T, J, 3)`` metres)."""
@@ -105,7 +111,7 @@ def joint_errors(pred: np.ndarray, gt: np.ndarray, root_relative_errors: bool = 
     included = np.isfinite(gt).all(axis=(1, 2))
     if root_relative_errors:
         pred, gt = root_relative(pred, root), root_relative(gt, root)
-    err = np.linalg.norm(pred - gt, axis=-1) * MM
+    err = joint_distances(pred, gt) * MM
     estimated = np.isfinite(err)
     err = np.where(included[:, None] & estimated, err, np.nan)
     return JointErrors(err, included, estimated, tuple(joint_names))

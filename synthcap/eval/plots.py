@@ -54,17 +54,41 @@ def _as_rgb(image: np.ndarray) -> np.ndarray:
 
 
 def draw_skeleton(image: np.ndarray, pixels: np.ndarray, bones: Sequence[tuple[int, int]], colour: tuple[int, int, int],
-                  drawn: np.ndarray | None = None, thickness: int = BONE_THICKNESS) -> np.ndarray:
+                  drawn: np.ndarray | None = None, thickness: int = BONE_THICKNESS, radius: int | None = None) -> np.ndarray:
     """Draw joints ``pixels (J, 2)`` and their bones on ``image`` (RGB uint8, in place);
-    joints with non-finite pixels or ``drawn`` False are skipped."""
+    joints with non-finite pixels or ``drawn`` False are skipped.
+
+    Args:
+        image: ``(H, W, 3)`` uint8 RGB, drawn on in place.
+        pixels: ``(J, 2)`` joint positions in pixels (u right, v down).
+        bones: ``(child, parent)`` joint index pairs (:func:`joint_set_bones`).
+        colour: RGB.
+        drawn: ``(J,)`` bool, joints to draw (None: every finite one).
+        thickness: bone line width in pixels.
+        radius: joint dot radius in pixels (None: :data:`JOINT_RADIUS`, one more for bones
+            thicker than :data:`BONE_THICKNESS`).
+
+    Returns:
+        ``image``.
+    """
     ok = np.isfinite(pixels).all(-1) if drawn is None else drawn & np.isfinite(pixels).all(-1)
     pts = np.round(np.where(ok[:, None], pixels, 0)).astype(np.int64)
+    radius = JOINT_RADIUS + (thickness > BONE_THICKNESS) if radius is None else radius
     for c, p in bones:
         if ok[c] and ok[p]:
             cv2.line(image, tuple(map(int, pts[c])), tuple(map(int, pts[p])), colour, thickness, cv2.LINE_AA)
     for j in np.flatnonzero(ok):
-        cv2.circle(image, tuple(map(int, pts[j])), JOINT_RADIUS + (thickness > BONE_THICKNESS), colour, -1, cv2.LINE_AA)
+        cv2.circle(image, tuple(map(int, pts[j])), radius, colour, -1, cv2.LINE_AA)
     return image
+
+
+def project_skeleton(camera: Camera, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pixels ``(J, 2)`` of world joints ``(J, 3)`` (metres) and which are drawable ``(J,)``:
+    finite and in front of the camera (distortion included, :meth:`Camera.project`)."""
+    joints = np.asarray(joints, dtype=np.float64)
+    finite = np.isfinite(joints).all(-1)
+    proj = camera.project(np.where(finite[:, None], joints, 0.0))
+    return proj.pixels, finite & proj.in_front
 
 
 def overlay_skeletons(image: np.ndarray, camera: Camera, skeletons: Mapping[str, np.ndarray], joint_set: str = "tc17",
@@ -110,9 +134,7 @@ def _project(camera: Camera, joints: np.ndarray, joint_set: str, name: str) -> t
     joints = np.asarray(joints, dtype=np.float64)
     if joints.shape != (len(JOINT_SETS[joint_set]), 3):
         raise InputFormatError(f"overlay: skeleton {name!r} has shape {joints.shape}, expected ({len(JOINT_SETS[joint_set])}, 3)")
-    finite = np.isfinite(joints).all(-1)
-    proj = camera.project(np.where(finite[:, None], joints, 0.0))
-    return proj.pixels, finite & proj.in_front
+    return project_skeleton(camera, joints)
 
 
 def _crop(image: np.ndarray, projected: dict, margin: float, out_height: int) -> tuple[np.ndarray, dict]:

@@ -54,8 +54,12 @@ Conventions applied (each stated here because BVH files do not state them):
   body of about 1.15 to 2.5 m is read right; pass ``units`` for children or props.
 - ``Frame Time`` within 0.1 % of ``1 / integer`` gives that integer rate (``.0083333`` is
   120 Hz).
-- CMU cgspeed BVH files start with a synthetic T-pose frame (``SOURCES.md``): the importer
-  keeps every frame; ``skip_frames=1`` (or :data:`CMU_TPOSE_FRAMES`) drops it.
+- CMU cgspeed BVH files start with a synthetic T-pose frame that was never captured
+  (``SOURCES.md``; it made the first IMU frames of a take read 263 m/s^2). With
+  ``skip_frames=None`` (default) the importer drops it when it finds it
+  (:func:`synthetic_tpose_frames`: the cgspeed rig and a first frame whose every rotation
+  channel is a whole number of degrees), and only then; ``skip_frames=0`` keeps every frame,
+  ``skip_frames=n`` drops exactly ``n``.
 """
 
 from __future__ import annotations
@@ -69,7 +73,7 @@ import numpy as np
 from synthcap import rotations
 from synthcap.errors import ConfigError, MotionFormatError
 from synthcap.text_input import parse_count, parse_float, parse_floats
-from synthcap.motion.joint_sets import NAME_TABLES, NameTable, NameTableError, find_name_table
+from synthcap.motion.joint_sets import CMU_BVH, NAME_TABLES, NameTable, NameTableError, find_name_table
 from synthcap.motion.skeleton import Motion, Skeleton, forward_kinematics
 
 UNITS: dict[str, float] = {
@@ -161,7 +165,8 @@ class BvhOptions:
         up: ``"y"``, ``"z"`` or ``None`` to detect from the feet-to-head direction.
         name_table: a NameTable, a registered rig name, or ``None`` to pick the registered
             table that fits the joint names (used to find head and feet for detection).
-        skip_frames: frames dropped from the start (1 for CMU cgspeed's T-pose frame).
+        skip_frames: frames dropped from the start; ``None``: the synthetic T-pose frame of
+            a CMU cgspeed file (:func:`synthetic_tpose_frames`), else none.
         translation_tolerance: metres a non-root joint's channel translation may vary over
             the clip and still be folded into a fixed offset.
         position_channels: ``"replace"``, ``"add"`` or ``"auto"`` (module docstring).
@@ -170,7 +175,7 @@ class BvhOptions:
     units: str | float | None = None
     up: str | None = None
     name_table: NameTable | str | None = None
-    skip_frames: int = 0
+    skip_frames: int | None = None
     translation_tolerance: float = 1e-3
     position_channels: str = "auto"
 
@@ -188,6 +193,7 @@ class BvhImport:
         merged_root: name of a placeholder root merged into its child, else ``None``.
         position_channels: ``"replace"``, ``"add"`` or ``"none"`` (no non-root position channels).
         rig: the name table used to find head and feet, or ``None`` (joint-name heuristics).
+        skipped_frames: leading file frames dropped (``BvhOptions.skip_frames`` resolved).
     """
 
     motion: Motion
@@ -198,6 +204,7 @@ class BvhImport:
     merged_root: str | None
     position_channels: str
     rig: str | None
+    skipped_frames: int = 0
 
 
 # ----------------------------------------------------------------------------- public API
@@ -209,7 +216,7 @@ def load_bvh(
     up: str | None = None,
     name_table: NameTable | str | None = None,
     *,
-    skip_frames: int = 0,
+    skip_frames: int | None = None,
     translation_tolerance: float = 1e-3,
     position_channels: str = "auto",
 ) -> Motion:
@@ -275,7 +282,8 @@ def convert_bvh(bvh: BvhFile, options: BvhOptions = BvhOptions()) -> BvhImport:
     if _is_placeholder_root(bvh, parents):
         merged = names[0]
         names, parents, ends, trans, quats = _merge_root(names, parents, ends, trans, quats)
-    trans, quats = trans[options.skip_frames:], quats[options.skip_frames:]
+    skip = synthetic_tpose_frames(bvh) if options.skip_frames is None else options.skip_frames
+    trans, quats = trans[skip:], quats[skip:]
     file_skeleton = Skeleton(names, parents, np.median(trans, axis=0), ends)  # file units and axes
     table = _detection_table(names, options.name_table, bvh.source)
     up, unit, scale, height = _detect(file_skeleton, trans[:, 0], quats, table, options, bvh.source)
@@ -290,7 +298,33 @@ def convert_bvh(bvh: BvhFile, options: BvhOptions = BvhOptions()) -> BvhImport:
     motion = Motion(skeleton, root, quats, _frame_rate(bvh.frame_time), Path(bvh.source).stem)
     mode_name = mode if any(_has_position(j) for j in bvh.joints[1:]) else "none"
     rig = table.rig if table is not None else None
-    return BvhImport(motion, unit, scale, up, height * scale, merged, mode_name, rig)
+    return BvhImport(motion, unit, scale, up, height * scale, merged, mode_name, rig, skip)
+
+
+def synthetic_tpose_frames(bvh: BvhFile) -> int:
+    """:data:`CMU_TPOSE_FRAMES` if ``bvh`` starts with CMU cgspeed's synthetic T-pose frame, else 0.
+
+    Hahne's cgspeed conversion prepends one frame that was never captured (``SOURCES.md``):
+    a T-pose whose rotation channels are whole degrees (``-21 0 0 ... 21 ... -16 0 0 21 0 0
+    11``). It is recognised as: the joint names fit the ``cmu_bvh`` name table, the file has
+    at least two frames, and every rotation channel of frame 0 is a whole number of degrees
+    while frame 1 has a fractional one (captured data, written with four decimals, never
+    has all of its ~90 angles whole; no other rig in ``../shared/mocap`` starts like this).
+
+    Args:
+        bvh: the parsed file (file units, file axes).
+
+    Returns:
+        The number of leading frames to drop: 1 or 0.
+    """
+    names = tuple(j.name for j in bvh.joints if not j.is_end_site)
+    if len(bvh.values) < 2 or not CMU_BVH.matches(names):
+        return 0
+    columns = np.concatenate([start + np.flatnonzero([c.endswith("rotation") for c in j.channels])
+                              for j, start in zip(bvh.joints, bvh.channel_starts())])
+    first, second = bvh.values[0, columns], bvh.values[1, columns]
+    whole = bool(np.all(first == np.round(first)))
+    return CMU_TPOSE_FRAMES if whole and not np.all(second == np.round(second)) else 0
 
 
 def _detect(
@@ -686,9 +720,10 @@ def _check_options(options: BvhOptions, bvh: BvhFile) -> None:
     if options.position_channels not in ("auto", "replace", "add"):
         raise ConfigError(f"position_channels must be 'auto', 'replace' or 'add', got {options.position_channels!r}")
     frames = bvh.values.shape[0]
-    if not (isinstance(options.skip_frames, int) and 0 <= options.skip_frames < frames):
+    skip = options.skip_frames
+    if skip is not None and not (isinstance(skip, int) and not isinstance(skip, bool) and 0 <= skip < frames):
         raise ConfigError(
-            f"skip_frames must be a whole number from 0 to {frames - 1} (the file has {frames} frames), "
+            f"skip_frames must be None or a whole number from 0 to {frames - 1} (the file has {frames} frames), "
             f"got {options.skip_frames!r}"
         )
     if not options.translation_tolerance >= 0:
