@@ -90,18 +90,23 @@ import numpy as np  # noqa: E402
 from gymnasium import spaces  # noqa: E402
 from gymnasium.error import ResetNeeded  # noqa: E402
 
+from synthcap.body.shapes import load_body_shape  # noqa: E402
 from synthcap.cameras.rigs import read_rig  # noqa: E402
 from synthcap.data.sample import ROOT_JOINT, Sample, joint_indices  # noqa: E402
-from synthcap.synth.synthesis import RANDOM_RIG, TakeSpec, TakeSynthesizer  # noqa: E402
 from synthcap.errors import ConfigError, InputFormatError, MotionFormatError  # noqa: E402
 from synthcap.eval.metrics import joint_distances  # noqa: E402
 from synthcap.eval.plots import draw_skeleton, joint_set_bones, project_skeleton  # noqa: E402
+from synthcap.imu.presets import load_preset  # noqa: E402
 from synthcap.motion.formats import check_source  # noqa: E402
 from synthcap.motion.joint_sets import IMU_NAMES, TC17, TC21  # noqa: E402
 from synthcap.motion.procedural.query import MAX_SEED, is_procedural, parse_procedural  # noqa: E402
 from synthcap.solve.solved_imu import calibrated_sensors, usable_samples  # noqa: E402
 from synthcap.solve.validity import sensors_trust  # noqa: E402
+from synthcap.synth.synthesis import RANDOM_RIG, TakeSpec, TakeSynthesizer  # noqa: E402
+from synthcap.vision.detector2d import detector_preset  # noqa: E402
 from synthcap.vision.hull_support import point_hull, views_with_foreground  # noqa: E402
+from synthcap.vision.matte_faults import load_fault_config  # noqa: E402
+from synthcap.vision.semantic import channel_names  # noqa: E402
 from synthcap.vision.voxel_grid import DEFAULT_RESOLUTION, DEFAULT_SIZE, config_grid  # noqa: E402
 
 DEFAULT_MOTIONS = ("procedural:walk?seconds=10", "procedural:random?seconds=10", "procedural:rom?seconds=100")
@@ -129,8 +134,6 @@ class _ImuBounds:
 
     @classmethod
     def of_presets(cls, names: Sequence[str]) -> "_ImuBounds":
-        from synthcap.imu.presets import load_preset
-
         configs = [load_preset(n) for n in names]
 
         def bound(sensor: str) -> float:
@@ -192,7 +195,7 @@ def _with_seed(source: str, rng: np.random.Generator) -> str:
 
 
 def _require_pvh() -> None:
-    try:
+    try:  # deferred: the PVH stage (torch's grid sampling) loads only with include_pvh
         import synthcap.vision.centring  # noqa: F401
         import synthcap.vision.pvh  # noqa: F401
     except ImportError as exc:
@@ -272,8 +275,6 @@ class MocapReplayEnv(gymnasium.Env):
         self.semantic_mode, self.detector = semantic_mode, detector
         self.semantic_channels = self._semantic_channels()
         if self.semantic_channels:
-            from synthcap.vision.detector2d import detector_preset
-
             detector_preset(detector)  # an unknown preset fails here, not at the first reset
         self.include_rgb, self.include_magnetometer = _flag("include_rgb", include_rgb), _flag(
             "include_magnetometer", include_magnetometer)
@@ -307,8 +308,6 @@ class MocapReplayEnv(gymnasium.Env):
     def _semantic_channels(self) -> tuple[str, ...]:
         if self.semantic_mode is None:
             return ()
-        from synthcap.vision.semantic import channel_names
-
         return tuple(channel_names(self.semantic_mode, TC17))
 
     def _observation_space(self) -> spaces.Dict:
@@ -326,7 +325,7 @@ class MocapReplayEnv(gymnasium.Env):
         if self.include_rgb:
             keys["rgb"] = spaces.Box(0, 255, (V, H, W, 3), np.uint8)
         if self.include_pvh:
-            from synthcap.vision.centring import CentringConfig
+            from synthcap.vision.centring import CentringConfig  # deferred: the PVH stage loads only with include_pvh
 
             c, half = np.array(CentringConfig().capture_centre), np.array(CentringConfig().capture_size) / 2
             keys["pvh"] = spaces.Box(0.0, 1.0, (1 + len(self.semantic_channels), *self.pvh_grid.resolution), np.float32)
@@ -516,10 +515,6 @@ def _observed_joints(s: Sample) -> dict[str, np.ndarray]:
 
 def _check_preset(option: str, name: object) -> None:
     """Load the preset ``name`` of reset option / choice set ``option`` (ConfigError if it is bad)."""
-    from synthcap.body.shapes import load_body_shape
-    from synthcap.imu.presets import load_preset
-    from synthcap.vision.matte_faults import load_fault_config
-
     if not (isinstance(name, str) and name):
         raise ConfigError(f"MocapReplayEnv: {option} must be a preset name or .toml path, got {name!r}")
     if option == "rig":

@@ -222,7 +222,16 @@ def load_bvh(
 ) -> Motion:
     """Import the BVH file ``path`` as a Motion (metres, Z up, the file's frame rate).
 
-    See the module docstring for the conventions and :class:`BvhOptions` for the arguments.
+    See the module docstring for the conventions.
+
+    Args:
+        path: the ``.bvh`` file.
+        units, up, name_table, skip_frames, translation_tolerance, position_channels: see
+            :class:`BvhOptions` (``None``: detected; ``skip_frames=None`` drops CMU cgspeed's
+            synthetic T-pose frame, :func:`synthetic_tpose_frames`).
+
+    Returns:
+        The Motion: ``root_positions (T, 3)`` m, ``rotations (T, J, 4)`` wxyz local, Z up.
 
     Raises:
         MotionFormatError: the file is malformed (message: file, line, what was expected).
@@ -240,13 +249,39 @@ def parse_bvh_text(
     name_table: NameTable | str | None = None,
     **kwargs,
 ) -> Motion:
-    """Like :func:`load_bvh` for BVH content in a string; ``source`` names it in messages."""
+    """Like :func:`load_bvh` for BVH content in a string.
+
+    Args:
+        text: the BVH content.
+        source: names it in messages (a path, or ``"<bvh text>"``).
+        units, up, name_table, kwargs: :class:`BvhOptions` fields.
+
+    Returns:
+        The Motion (metres, Z up, the content's frame rate).
+
+    Raises:
+        MotionFormatError: malformed content (``source``, line, what was expected).
+        ConfigError: an option has an invalid value.
+    """
     options = BvhOptions(units, up, name_table, **kwargs)
     return convert_bvh(parse_bvh(text, source), options).motion
 
 
 def import_bvh(path: str | Path, options: BvhOptions = BvhOptions()) -> BvhImport:
-    """Import ``path`` and report the detected units, up axis and height."""
+    """Import ``path`` and report what was detected.
+
+    Args:
+        path: the ``.bvh`` file.
+        options: how to interpret it (:class:`BvhOptions`).
+
+    Returns:
+        A :class:`BvhImport`: the Motion plus the units, up axis, height, merged root,
+        position-channel mode, rig and the leading frames dropped.
+
+    Raises:
+        MotionFormatError: the file is unreadable or malformed.
+        ConfigError: an option has an invalid value.
+    """
     return convert_bvh(read_bvh(path), options)
 
 
@@ -264,7 +299,15 @@ def read_bvh(path: str | Path) -> BvhFile:
 
 
 def parse_bvh(text: str, source: str = "<bvh text>") -> BvhFile:
-    """Parse BVH content into a :class:`BvhFile`; errors name ``source`` and the line."""
+    """Parse BVH content into a :class:`BvhFile` (file units, file axes, degrees).
+
+    Args:
+        text: the BVH content.
+        source: names it in messages.
+
+    Raises:
+        MotionFormatError: naming ``source``, the line and what was expected.
+    """
     lines = text.splitlines()
     joints, motion_idx = _parse_hierarchy(lines, source)
     n_channels = sum(len(j.channels) for j in joints)
@@ -273,7 +316,20 @@ def parse_bvh(text: str, source: str = "<bvh text>") -> BvhFile:
 
 
 def convert_bvh(bvh: BvhFile, options: BvhOptions = BvhOptions()) -> BvhImport:
-    """Turn raw BVH content into a Motion in synthcap conventions (module docstring)."""
+    """Turn raw BVH content into a Motion in synthcap conventions (module docstring).
+
+    Args:
+        bvh: the parsed file.
+        options: how to interpret it (:class:`BvhOptions`).
+
+    Returns:
+        A :class:`BvhImport` (Motion in metres, Z up, wxyz, and what was detected).
+
+    Raises:
+        MotionFormatError: units or up axis cannot be detected, or a non-root joint's
+            translation moves by more than ``options.translation_tolerance``.
+        ConfigError: an option has an invalid value.
+    """
     _check_options(options, bvh)
     mode = _position_mode(bvh, options.position_channels)
     names, parents, ends = _tree(bvh)
@@ -360,6 +416,16 @@ def stature_from_legs(skeleton: Skeleton, table: NameTable) -> float:
     Uses the anthropometric ratios of Winter (Biomechanics and Motor Control of Human
     Movement): thigh 0.245 H and shank 0.246 H. Independent of the pose and of how far a
     rig's head and foot joints reach (Bandai's skeleton, for one, ends at the skull base).
+
+    Args:
+        skeleton: the rig's skeleton (offsets in any length unit).
+        table: its name table (finds ``*UpLeg`` and ``*Foot``).
+
+    Returns:
+        The stature in the skeleton's length unit.
+
+    Raises:
+        NameTableError: the table lacks a leg joint.
     """
     legs = []
     for side in ("Left", "Right"):
@@ -397,8 +463,15 @@ def detect_units(height: float) -> str:
 def detect_up(positions: np.ndarray, names: tuple[str, ...], table: NameTable | None, source: str) -> str:
     """``"y"`` or ``"z"``: the file axis along which the head lies above the feet.
 
-    ``positions`` are ``(T, J, 3)`` posed joints in file axes. Raises MotionFormatError when
-    head or feet cannot be found or the feet-to-head direction is along X or downwards.
+    Args:
+        positions: ``(T, J, 3)`` posed joints in file axes (any length unit).
+        names: the joint names (``J``).
+        table: the rig's name table (finds head and feet), or ``None`` for name heuristics.
+        source: names the file in messages.
+
+    Raises:
+        MotionFormatError: head or feet cannot be found, or the feet-to-head direction is
+            along X or downwards.
     """
     head, feet = _head_and_feet(names, table)
     if head is None or not feet:
@@ -791,8 +864,13 @@ def _local_transforms(bvh: BvhFile, mode: str) -> tuple[np.ndarray, np.ndarray]:
 def euler_to_quaternion(degrees: np.ndarray, order: str) -> np.ndarray:
     """Wxyz quaternions ``(..., 4)`` of intrinsic Euler angles ``(..., len(order))`` in degrees.
 
-    ``order`` is the BVH channel order, e.g. ``"ZXY"`` for ``R = Rz Rx Ry``; one or two axes
-    are allowed (joints with fewer rotation channels).
+    Args:
+        degrees: ``(..., len(order))`` angles in degrees, in channel order.
+        order: the BVH channel order, e.g. ``"ZXY"`` for ``R = Rz Rx Ry``; one or two axes
+            are allowed (joints with fewer rotation channels).
+
+    Returns:
+        ``(..., 4)`` wxyz unit quaternions.
     """
     half = np.deg2rad(degrees) / 2.0
     q = None

@@ -24,6 +24,7 @@ whose norm is off 1 by more than :data:`QUATERNION_NORM_TOLERANCE` raise
 
 from __future__ import annotations
 
+import importlib.util
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,8 +77,6 @@ class SubtreeScaling:
 
 def _assets_dir() -> Path:
     """dm_control's walker assets, found without importing dm_control (which loads GL)."""
-    import importlib.util
-
     spec = importlib.util.find_spec("dm_control")
     if spec is None or not spec.submodule_search_locations:
         raise MotionFormatError("dm_control is not installed; its CMU walker model is needed")
@@ -85,8 +84,19 @@ def _assets_dir() -> Path:
 
 
 def cmu_walker(model_id: int = 1, scaling: tuple[SubtreeScaling, ...] = ()) -> CmuWalker:
-    """Build the skeleton of dm_control's CMU walker ``model_id`` (1: V2019, 4: V2020)."""
-    import mujoco
+    """Build the skeleton of dm_control's CMU walker ``model_id`` (1: V2019, 4: V2020).
+
+    Args:
+        model_id: the walker model (a key of :data:`WALKER_MODELS`).
+        scaling: per-subtree scalings applied to the model's bodies first.
+
+    Returns:
+        A :class:`CmuWalker`: the skeleton (metres, Z up, CMU ASF bone names) and its frames.
+
+    Raises:
+        MotionFormatError: dm_control is not installed.
+    """
+    import mujoco  # deferred: mujoco is heavy (only the walker model needs it)
 
     xml = _assets_dir() / WALKER_MODELS[model_id]
     model = mujoco.MjModel.from_xml_path(str(xml))
@@ -141,7 +151,7 @@ def _apply_scaling(sub, names, parents, pos, geom_body, geom_pos, geom_size, xml
 
 def _leaf_tips(model, parents, geom_body, geom_pos, geom_size) -> dict[int, np.ndarray]:
     """Tip of each leaf body in its own frame: the mean over its geoms of their far points."""
-    import mujoco
+    import mujoco  # deferred: mujoco is heavy (only the walker model needs it)
 
     tips = {}
     leaves = sorted(set(range(len(parents))) - set(parents.tolist()))
@@ -162,7 +172,7 @@ def _leaf_tips(model, parents, geom_body, geom_pos, geom_size) -> dict[int, np.n
 
 
 def _open(path: Path):
-    import h5py
+    import h5py  # deferred: h5py is heavy (motion sources load on the CLI's config path)
 
     try:
         check_global_heaps(path)
@@ -186,8 +196,15 @@ def _reading(path: Path, read, *args):
 
 
 def list_clips(path: str | Path) -> list[str]:
-    """Clip ids in a dm_control CMU trajectory file, sorted (as dm_control's loader does)."""
-    import h5py
+    """Clip ids in a dm_control CMU trajectory file, sorted (as dm_control's loader does).
+
+    Args:
+        path: the ``.h5`` / ``.hdf5`` trajectory file.
+
+    Raises:
+        MotionFormatError: the file is unreadable or holds no clip group with ``walkers``.
+    """
+    import h5py  # deferred: h5py is heavy (motion sources load on the CLI's config path)
 
     path = Path(path)
     clips = _reading(path, lambda f: sorted(k for k in f.keys() if isinstance(f.get(k), h5py.Group) and "walkers" in f[k]))
@@ -277,7 +294,7 @@ def load_dm_cmu(path: str | Path, clip_id: str, walker: int = 0) -> Motion:
 
 def _read_clip(f, clip_id: str, walker: int, path: Path):
     """The walker, ``dt`` and the root / body arrays of one clip of the open file ``f``."""
-    import h5py
+    import h5py  # deferred: h5py is heavy (motion sources load on the CLI's config path)
 
     if clip_id not in f or not isinstance(f[clip_id], h5py.Group):
         raise MotionFormatError(f"no clip {clip_id!r} (clips: {', '.join(sorted(f.keys()))})", path)

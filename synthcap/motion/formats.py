@@ -133,6 +133,9 @@ class MotionFormat:
     def name_table(self, skeleton_names: tuple[str, ...]) -> NameTable:
         """The best fitting of this format's name tables (any registered one if none fits).
 
+        Args:
+            skeleton_names: the skeleton's joint names.
+
         Raises:
             NameTableError: no registered table fits the skeleton.
         """

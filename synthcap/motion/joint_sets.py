@@ -105,6 +105,7 @@ class NameTable:
     targets: dict[str, str]
 
     def source(self, tc_name: str) -> str:
+        """The rig joint standing for TC21 joint ``tc_name`` (NameTableError if unmapped)."""
         try:
             return self.targets[tc_name]
         except KeyError:
@@ -127,6 +128,7 @@ class NameTable:
         return np.asarray(out, dtype=np.int64)
 
     def matches(self, skeleton_names: tuple[str, ...]) -> bool:
+        """True if every source joint of the table is among ``skeleton_names``."""
         return all(src in skeleton_names for src in self.targets.values())
 
 
@@ -172,8 +174,19 @@ def find_name_table(
 
 
 def gather_tc21(values: np.ndarray, skeleton_names: tuple[str, ...]) -> np.ndarray:
-    """Per-joint values of a rig ``(T, J, k)`` (ordered like ``skeleton_names``) as TC21 joints
-    ``(T, 21, k)`` through the rig's name table; NaN for TC21 joints the rig lacks."""
+    """Per-joint values of a rig as TC21 joints through the rig's name table.
+
+    Args:
+        values: ``(..., J, k)`` per-joint values (positions in metres, quaternions, ...),
+            ordered like ``skeleton_names``.
+        skeleton_names: the rig's joint names (``J``).
+
+    Returns:
+        ``(..., 21, k)`` in :data:`TC21` order; NaN for TC21 joints the rig lacks.
+
+    Raises:
+        NameTableError: no registered table fits the skeleton.
+    """
     names = tuple(skeleton_names)
     table = find_name_table(names)
     out = np.full(values.shape[:-2] + (len(TC21), values.shape[-1]), np.nan)
@@ -250,8 +263,12 @@ MIXAMO_PREFIX = "mixamorig:"
 
 
 def mixamo_table(prefix: str = MIXAMO_PREFIX, rig: str = "mixamo") -> NameTable:
-    """The Mixamo rig's table for joint names starting with ``prefix`` (Spine, Spine1,
-    Spine2; Spine2 carries the clavicles and is TC Spine3)."""
+    """The Mixamo rig's table (Spine, Spine1, Spine2; Spine2 carries the clavicles and is TC Spine3).
+
+    Args:
+        prefix: what every joint name starts with (``"mixamorig:"``, ``"mixamorig1:"``, ...).
+        rig: the table's name.
+    """
     core = {"Hips": "Hips", "Spine": "Spine", "Spine1": "Spine1", "Spine3": "Spine2", "Neck": "Neck", "Head": "Head"}
     core.update(_sided(_STANDARD_LIMBS, "Left", "Right"))
     return NameTable(rig, {tc: prefix + name for tc, name in core.items()})
