@@ -157,7 +157,11 @@ class KinematicReplay:
         return np.concatenate(parts, axis=1)
 
     def qpos(self, motion: Motion) -> np.ndarray:
-        """``(T, model.nq)`` qpos per frame; entries not of the humanoid keep ``model.qpos0``."""
+        """``(T, model.nq)`` qpos of every frame of ``motion``; entries not of the humanoid keep ``model.qpos0``.
+
+        Raises:
+            ReplayError: ``motion`` is not on the humanoid's skeleton.
+        """
         self._check(motion)
         out = np.tile(self.model.qpos0, (motion.num_frames, 1))
         out[:, self.columns] = self._values(motion.root_positions, motion.rotations)
@@ -167,6 +171,14 @@ class KinematicReplay:
         """Write frame ``t`` of ``motion`` into ``data.qpos`` (other entries untouched) and pose the model.
 
         Runs ``mj_kinematics`` and ``mj_camlight`` (camera and light poses, which a render needs).
+
+        Args:
+            data: the model's MjData (``model`` of this replay), posed in place.
+            motion: a Motion on the humanoid's skeleton.
+            t: the frame index (negative counts from the end).
+
+        Raises:
+            ReplayError: another skeleton, or ``t`` outside the motion.
         """
         self._check(motion)
         if not -motion.num_frames <= t < motion.num_frames:
@@ -176,7 +188,14 @@ class KinematicReplay:
         mujoco.mj_camlight(self.model, data)
 
     def run(self, motion: Motion) -> ReplayResult:
-        """Replay every frame; world joint and body poses from the model."""
+        """Replay every frame of ``motion``; world joint and body poses from the model.
+
+        Returns:
+            A :class:`ReplayResult` (metres, wxyz, Z up).
+
+        Raises:
+            ReplayError: ``motion`` is not on the humanoid's skeleton.
+        """
         qpos = self.qpos(motion)
         m, d = self.model, self.data
         t_count = motion.num_frames
@@ -205,6 +224,7 @@ def project_onto_hinges(q: np.ndarray, axes: np.ndarray) -> np.ndarray:
     ones (MuJoCo's convention): ``R = R(a_1, t_1) R(a_2, t_2) ...``. One hinge: the exact
     closest angle ``2 atan2(v . a, w)``. Three hinges about distinct coordinate axes: the
     intrinsic Euler decomposition (exact for every rotation). Otherwise coordinate ascent,
+    (``q`` wxyz; ``axes`` ``(k, 3)`` in the body frame, any length),
     each step the exact best angle for one hinge with the others fixed.
     """
     q = rotations.normalize(q)

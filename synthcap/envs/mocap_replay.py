@@ -389,6 +389,19 @@ class MocapReplayEnv(gymnasium.Env):
         self._synth = None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Start an episode: draw (or take from ``options``) a take and show its frame 0.
+
+        Args:
+            seed: seeds ``self.np_random`` (Gymnasium); None keeps the current stream.
+            options: reset options (module docstring: ``motion``, ``body``, ``rig``,
+                ``imu_preset``, ``faults``, ``take_seed``), or None.
+
+        Returns:
+            ``(observation, info)`` of frame 0 (module docstring).
+
+        Raises:
+            ConfigError: a bad option (naming it).
+        """
         if options is not None and not isinstance(options, dict):
             raise ConfigError(f"MocapReplayEnv.reset: options must be a dict (keys {', '.join(RESET_OPTIONS)}) or None, "
                               f"got {type(options).__name__} {options!r:.80}")
@@ -400,6 +413,20 @@ class MocapReplayEnv(gymnasium.Env):
         return _copy(self._obs), self._info(self._sample)
 
     def step(self, action: np.ndarray):
+        """Score ``action`` against the observed frame and show the next one.
+
+        Args:
+            action: ``(17, 3)`` float, the tc17 joints minus the Hips, world axes, metres.
+
+        Returns:
+            ``(observation, reward, terminated, truncated, info)``: reward ``-MPJPE`` (metres);
+            ``terminated`` after the last frame is scored; ``info`` adds ``scored_frame`` and
+            ``mpjpe``.
+
+        Raises:
+            ResetNeeded: no episode is running.
+            InputFormatError: the action is not in the action space (saying why).
+        """
         if self._sample is None or self._ended:
             raise ResetNeeded("MocapReplayEnv.step: call reset() first (the episode has not started or has ended)")
         estimate = self._action(action)
@@ -455,6 +482,12 @@ class MocapReplayEnv(gymnasium.Env):
 
     # ------------------------------------------------------------------ render and close
     def render(self) -> np.ndarray | None:
+        """``(H, W, 3)`` uint8 RGB of view ``render_view`` of the last scored frame, truth in green
+        and the last action (placed at the true root) in red; None without ``render_mode``.
+
+        Raises:
+            ResetNeeded: no episode has started.
+        """
         if self.render_mode is None:
             gymnasium.logger.warn("MocapReplayEnv.render: no render_mode was given at construction")
             return None
@@ -473,6 +506,7 @@ class MocapReplayEnv(gymnasium.Env):
         return image
 
     def close(self) -> None:
+        """Release the take's renderer; a later :meth:`reset` starts a new one."""
         self._close_take()
         self._sample = self._obs = self._scored = None
 

@@ -34,6 +34,7 @@ class Placement:
     outside_fraction: float
 
     def to_dict(self) -> dict:
+        """JSON-ready: ``yaw_deg`` (degrees), ``shift_m`` (x, y metres), ``outside_fraction``."""
         return {"yaw_deg": float(np.degrees(self.yaw)), "shift_m": list(self.shift),
                 "outside_fraction": self.outside_fraction}
 
@@ -44,9 +45,9 @@ def _turn(xy: np.ndarray, yaw: float) -> np.ndarray:
 
 
 def fit_path(root_xy: np.ndarray, centre: tuple[float, float], size: tuple[float, float], margin: float = 0.5) -> Placement:
-    """The placement of a ``(T, 2)`` floor path (root x, y, metres) in the box of horizontal
-    ``size`` (x, y metres) around ``centre`` shrunk by ``margin`` on each side (the body's
-    reach beyond its root). Among the candidate turns, the one with the least overflow of the
+    """The placement of a floor path ``root_xy`` ``(T, 2)`` (root x, y, metres) in the box of
+    horizontal ``size`` (x, y metres) around ``centre`` (x, y metres) shrunk by ``margin``
+    metres on each side (the body's reach beyond its root). Among the candidate turns, the one with the least overflow of the
     bounding box wins, then the one leaving the most room on its tighter axis (the first of
     equals: 0 before 5 degrees)."""
     usable = np.maximum(np.asarray(size, np.float64) - 2 * margin, 0.0)
@@ -65,7 +66,9 @@ def fit_path(root_xy: np.ndarray, centre: tuple[float, float], size: tuple[float
 
 
 def placed_motion(motion: Motion, placement: Placement) -> Motion:
-    """``motion`` turned by ``placement.yaw`` about the world Z axis and shifted by ``placement.shift``."""
+    """``motion`` moved by ``placement``: turned by its ``yaw`` (radians) about the world Z
+    axis and shifted by its ``shift`` (x, y metres): root path and root rotation; the
+    skeleton is kept."""
     q = rotations.from_axis_angle(np.array([0.0, 0.0, placement.yaw]))
     root = motion.root_positions.copy()
     root[:, :2] = _turn(root[:, :2], placement.yaw) + np.asarray(placement.shift)
@@ -76,6 +79,7 @@ def placed_motion(motion: Motion, placement: Placement) -> Motion:
 
 def fit_motion(motion: Motion, centre: tuple[float, float], size: tuple[float, float],
                margin: float = 0.5) -> tuple[Motion, Placement]:
-    """:func:`fit_path` on the motion's root path, then :func:`placed_motion`."""
+    """:func:`fit_path` on the root path of ``motion`` (``centre``, ``size``, ``margin`` as
+    there), then :func:`placed_motion`; returns the placed motion and its Placement."""
     placement = fit_path(motion.root_positions[:, :2], centre, size, margin)
     return placed_motion(motion, placement), placement

@@ -131,12 +131,12 @@ class RestFrames:
         return rotations.canonical(rotations.multiply(rotations.conjugate(self._parent_frames), self.frames))
 
     def to_canonical(self, local: np.ndarray) -> np.ndarray:
-        """Rig local rotations ``(..., J, 4)`` -> canonical ones, l_j = G_p L_j G_j^-1."""
+        """Rig local rotations ``local`` ``(..., J, 4)`` wxyz -> canonical ones, l_j = G_p L_j G_j^-1."""
         out = rotations.multiply(rotations.multiply(self._parent_frames, local), rotations.conjugate(self.frames))
         return rotations.canonical(out)
 
     def from_canonical(self, local: np.ndarray) -> np.ndarray:
-        """Canonical local rotations ``(..., J, 4)`` -> the rig's, L_j = G_p^-1 l_j G_j."""
+        """Canonical local rotations ``local`` ``(..., J, 4)`` wxyz -> the rig's, L_j = G_p^-1 l_j G_j."""
         out = rotations.multiply(rotations.multiply(rotations.conjugate(self._parent_frames), local), self.frames)
         return rotations.canonical(out)
 

@@ -64,6 +64,7 @@ class Skeleton:
 
     @property
     def num_joints(self) -> int:
+        """J, End Sites included."""
         return len(self.names)
 
     def index(self, name: str) -> int:
@@ -74,6 +75,7 @@ class Skeleton:
             raise KeyError(f"joint {name!r} not in skeleton (joints: {', '.join(self.names)})") from None
 
     def children(self, j: int) -> list[int]:
+        """Indices of the joints whose parent is joint ``j``."""
         return [int(c) for c in np.flatnonzero(self.parents == j)]
 
     def rest_positions(self) -> np.ndarray:
@@ -90,6 +92,7 @@ class Skeleton:
         return float(z.max() - z.min())
 
     def scaled(self, factor: float) -> "Skeleton":
+        """The skeleton with every offset (the root's rest position too) times ``factor``."""
         return Skeleton(self.names, self.parents, self.offsets * factor, self.is_end_site)
 
 
@@ -138,6 +141,7 @@ class Motion:
 
     @property
     def num_frames(self) -> int:
+        """T."""
         return int(self.root_positions.shape[0])
 
     @property
@@ -146,7 +150,7 @@ class Motion:
         return self.num_frames / self.fps
 
     def frames(self, start: int, stop: int | None = None) -> "Motion":
-        """The frames ``[start, stop)`` as a new Motion."""
+        """The frames from ``start`` up to ``stop`` (exclusive; None: to the end) as a new Motion."""
         sl = slice(start, stop)
         return Motion(self.skeleton, self.root_positions[sl], self.rotations[sl], self.fps, self.name)
 

@@ -127,7 +127,9 @@ def _parse_frame(line: str, width: int, path: Path, number: int) -> np.ndarray:
 
 
 def read_totalcapture_gt(pos_path: str | Path, ori_path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """World joint positions ``(T, 21, 3)`` (metres, Z up) and orientations ``(T, 21, 4)`` (wxyz).
+    """World joint positions ``(T, 21, 3)`` (metres, Z up) and orientations ``(T, 21, 4)`` (wxyz)
+    read from ``pos_path`` (``gt_skel_gbl_pos.txt``, inches, Y up) and ``ori_path``
+    (``gt_skel_gbl_ori.txt``, x y z w).
 
     Raises:
         MotionFormatError: naming the file and line of a malformed header or frame, a
@@ -160,7 +162,8 @@ def read_totalcapture_gt(pos_path: str | Path, ori_path: str | Path) -> tuple[np
 
 
 def skeleton_from_globals(positions: np.ndarray, orientations: np.ndarray) -> Skeleton:
-    """The TC21 skeleton fitting world positions ``(T, 21, 3)`` and orientations ``(T, 21, 4)``."""
+    """The TC21 skeleton fitting world ``positions`` ``(T, 21, 3)`` (metres) and ``orientations``
+    ``(T, 21, 4)`` (wxyz): per bone the median offset in the parent's frame."""
     parents = np.asarray(TC21_PARENTS)
     child = np.arange(1, len(TC21))
     delta = positions[:, child] - positions[:, parents[child]]
@@ -178,8 +181,9 @@ def skeleton_from_globals(positions: np.ndarray, orientations: np.ndarray) -> Sk
 
 def motion_from_globals(positions: np.ndarray, orientations: np.ndarray, fps: float = TOTALCAPTURE_FPS,
                         name: str = "") -> Motion:
-    """The TC21 motion of world joint positions ``(T, 21, 3)`` and joint frames ``(T, 21, 4)``
-    on the skeleton they define (:func:`skeleton_from_globals`)."""
+    """The TC21 motion of world joint ``positions`` ``(T, 21, 3)`` (metres) and joint frames
+    ``orientations`` ``(T, 21, 4)`` (wxyz) on the skeleton they define
+    (:func:`skeleton_from_globals`), at ``fps`` Hz, called ``name``."""
     skeleton = skeleton_from_globals(positions, orientations)
     parents = skeleton.parents[1:]
     local = np.empty_like(orientations)
@@ -217,7 +221,7 @@ def load_totalcapture_gt(
 
 
 def fk_residual(motion: Motion, positions: np.ndarray) -> np.ndarray:
-    """Per-frame, per-joint distance (metres) between the motion's FK and ``positions (T, 21, 3)``."""
+    """``(T, 21)`` distance (metres) between the FK of ``motion`` and ``positions`` ``(T, 21, 3)``."""
     return np.linalg.norm(motion.joint_positions() - positions, axis=-1)
 
 

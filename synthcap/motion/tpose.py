@@ -19,7 +19,7 @@ from synthcap.motion.skeleton import Motion, forward_kinematics
 
 
 def heading_rotation(q: np.ndarray) -> np.ndarray:
-    """The twist about world Z of wxyz rotations ``q (..., 4)``: the heading part, wxyz."""
+    """The twist about world Z of wxyz rotations ``q`` ``(..., 4)``: the heading part, wxyz."""
     q = np.asarray(q, dtype=np.float64)
     twist = np.zeros_like(q)
     twist[..., 0] = q[..., 0]
@@ -35,6 +35,8 @@ def tpose_pose(motion: Motion, blend_seconds: float = 0.5, pose_error: np.ndarra
     the error of its world orientation, in its own frame (world orientation ideal * error):
     each segment is aimed on its own, so the errors do not add up along a chain (the local
     rotation becomes parent error^-1 * ideal local * own error); None: the ideal T-pose.
+    ``motion``: the clip whose first frame the pose stands at (heading and floor position);
+    ``blend_seconds``: the blend of :func:`prepend_tpose` into the motion (seconds).
 
     Raises:
         MotionFormatError: the rig's T-pose cannot be found (see the module notes).
