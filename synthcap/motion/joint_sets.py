@@ -242,22 +242,25 @@ def _sided(rig_names: dict[str, str], left: str, right: str) -> dict[str, str]:
 
 _STANDARD_LIMBS = {limb: "{side}" + limb for limb in _LIMBS}
 
+
+def _rig_table(rig: str, spine: tuple[str, str, str], neck: str, head: str,
+               limbs: dict[str, str] = _STANDARD_LIMBS, sides: tuple[str, str] = ("Left", "Right"),
+               prefix: str = "") -> NameTable:
+    """A rig's table: its joints for TC ``Spine``, ``Spine1``, ``Spine3`` (``spine``), ``Neck``
+    and ``Head``, its limb names (``limbs``: TC limb -> name with ``{side}``, ``sides``: the
+    left and right words), every name after ``prefix``; the root is ``Hips``."""
+    core = {"Hips": "Hips", "Spine": spine[0], "Spine1": spine[1], "Spine3": spine[2], "Neck": neck, "Head": head,
+            **_sided(limbs, *sides)}
+    return NameTable(rig, {tc: prefix + name for tc, name in core.items()})
+
+
 # CMU cgspeed BVH (Hahne's MotionBuilder-friendly release). LowerBack sits on the root
 # (zero offset) but is the joint that bends the lower back, so it is TC Spine; Spine
 # (upper back) is Spine1; Spine1 (thorax) carries the clavicles, so Spine3. cgspeed's Neck
 # starts at the thorax (zero offset), Neck1 at the top of the chest above the shoulders,
 # which is where TC's Neck is. LHipJoint / RHipJoint sit on the root; the hip joints are
 # LeftUpLeg / RightUpLeg.
-CMU_BVH = register_name_table(
-    NameTable(
-        "cmu_bvh",
-        {
-            "Hips": "Hips", "Spine": "LowerBack", "Spine1": "Spine", "Spine3": "Spine1",
-            "Neck": "Neck1", "Head": "Head",
-            **_sided(_STANDARD_LIMBS, "Left", "Right"),
-        },
-    )
-)  # fmt: skip
+CMU_BVH = register_name_table(_rig_table("cmu_bvh", ("LowerBack", "Spine", "Spine1"), "Neck1", "Head"))
 
 MIXAMO_PREFIX = "mixamorig:"
 
@@ -269,9 +272,7 @@ def mixamo_table(prefix: str = MIXAMO_PREFIX, rig: str = "mixamo") -> NameTable:
         prefix: what every joint name starts with (``"mixamorig:"``, ``"mixamorig1:"``, ...).
         rig: the table's name.
     """
-    core = {"Hips": "Hips", "Spine": "Spine", "Spine1": "Spine1", "Spine3": "Spine2", "Neck": "Neck", "Head": "Head"}
-    core.update(_sided(_STANDARD_LIMBS, "Left", "Right"))
-    return NameTable(rig, {tc: prefix + name for tc, name in core.items()})
+    return _rig_table(rig, ("Spine", "Spine1", "Spine2"), "Neck", "Head", prefix=prefix)
 
 
 MIXAMO = register_name_table(mixamo_table())
@@ -282,58 +283,27 @@ MIXAMO = register_name_table(mixamo_table())
 # neck (offset (0, 9.96, 0) from Spine), so LeftShoulder also stands for TC Neck (a
 # position-only use: Neck carries no IMU). Head is the skull-base joint (10 cm above the
 # clavicles), as in the other rigs.
-PYMO = register_name_table(
-    NameTable(
-        "pymo",
-        {
-            "Hips": "Hips", "Spine": "Spine", "Spine1": "Spine", "Spine3": "Spine",
-            "Neck": "LeftShoulder", "Head": "Head",
-            **_sided(_STANDARD_LIMBS, "Left", "Right"),
-        },
-    )
-)  # fmt: skip
+PYMO = register_name_table(_rig_table("pymo", ("Spine", "Spine", "Spine"), "LeftShoulder", "Head"))
 
 # The mocapbank rig of 20tab/bvh-python's test file: Hips, Chest, Chest2, Left/RightCollar,
 # Left/RightShoulder (the shoulder joint), Elbow, Wrist, Neck, Head, Hip, Knee, Ankle.
 # Two spine joints: Chest is Spine and Spine1 (reused); Chest2 carries the collars: Spine3.
-MOCAPBANK = register_name_table(
-    NameTable(
-        "mocapbank",
-        {
-            "Hips": "Hips", "Spine": "Chest", "Spine1": "Chest", "Spine3": "Chest2",
-            "Neck": "Neck", "Head": "Head",
-            **_sided(
-                {
-                    "Shoulder": "{side}Collar", "Arm": "{side}Shoulder", "ForeArm": "{side}Elbow",
-                    "Hand": "{side}Wrist", "UpLeg": "{side}Hip", "Leg": "{side}Knee", "Foot": "{side}Ankle",
-                },
-                "Left", "Right",
-            ),
-        },
-    )
-)  # fmt: skip
+MOCAPBANK = register_name_table(_rig_table(
+    "mocapbank", ("Chest", "Chest", "Chest2"), "Neck", "Head",
+    {"Shoulder": "{side}Collar", "Arm": "{side}Shoulder", "ForeArm": "{side}Elbow", "Hand": "{side}Wrist",
+     "UpLeg": "{side}Hip", "Leg": "{side}Knee", "Foot": "{side}Ankle"},
+))
 
 # Bandai-Namco Research Motiondataset-1: Hips, Spine, Chest, Neck, Head, Shoulder_L,
 # UpperArm_L, LowerArm_L, Hand_L, UpperLeg_L, LowerLeg_L, Foot_L, Toes_L (and _R). Two spine
 # joints: Spine is Spine and Spine1 (reused); Chest carries the clavicles: Spine3. The
 # placeholder root joint_Root is merged into Hips by the BVH importer.
-BANDAI = register_name_table(
-    NameTable(
-        "bandai",
-        {
-            "Hips": "Hips", "Spine": "Spine", "Spine1": "Spine", "Spine3": "Chest",
-            "Neck": "Neck", "Head": "Head",
-            **_sided(
-                {
-                    "Shoulder": "Shoulder_{side}", "Arm": "UpperArm_{side}", "ForeArm": "LowerArm_{side}",
-                    "Hand": "Hand_{side}", "UpLeg": "UpperLeg_{side}", "Leg": "LowerLeg_{side}",
-                    "Foot": "Foot_{side}",
-                },
-                "L", "R",
-            ),
-        },
-    )
-)  # fmt: skip
+BANDAI = register_name_table(_rig_table(
+    "bandai", ("Spine", "Spine", "Chest"), "Neck", "Head",
+    {"Shoulder": "Shoulder_{side}", "Arm": "UpperArm_{side}", "ForeArm": "LowerArm_{side}", "Hand": "Hand_{side}",
+     "UpLeg": "UpperLeg_{side}", "Leg": "LowerLeg_{side}", "Foot": "Foot_{side}"},
+    ("L", "R"),
+))
 
 SHARED_RIGS: tuple[NameTable, ...] = (CMU_BVH, MIXAMO, PYMO, MOCAPBANK, BANDAI)
 
