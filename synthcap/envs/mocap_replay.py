@@ -85,22 +85,28 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from dataclasses import dataclass  # noqa: E402
 from typing import Any, Sequence  # noqa: E402
 
-import cv2  # noqa: E402
 import gymnasium  # noqa: E402
 import numpy as np  # noqa: E402
 from gymnasium import spaces  # noqa: E402
 from gymnasium.error import ResetNeeded  # noqa: E402
 
-from synthcap.cameras.model import Camera  # noqa: E402
+from synthcap.body.shapes import load_body_shape  # noqa: E402
 from synthcap.cameras.rigs import read_rig  # noqa: E402
 from synthcap.data.sample import ROOT_JOINT, Sample, joint_indices  # noqa: E402
-from synthcap.synth.synthesis import RANDOM_RIG, TakeSpec, TakeSynthesizer  # noqa: E402
-from synthcap.errors import ConfigError, InputFormatError  # noqa: E402
-from synthcap.motion.joint_sets import IMU_NAMES, TC17, TC21, TC21_PARENTS  # noqa: E402
+from synthcap.errors import ConfigError, InputFormatError, MotionFormatError  # noqa: E402
+from synthcap.eval.metrics import joint_distances  # noqa: E402
+from synthcap.eval.plots import draw_skeleton, joint_set_bones, project_skeleton  # noqa: E402
+from synthcap.imu.presets import load_preset  # noqa: E402
+from synthcap.motion.formats import check_source  # noqa: E402
+from synthcap.motion.joint_sets import IMU_NAMES, TC17, TC21  # noqa: E402
 from synthcap.motion.procedural.query import MAX_SEED, is_procedural, parse_procedural  # noqa: E402
 from synthcap.solve.solved_imu import calibrated_sensors, usable_samples  # noqa: E402
 from synthcap.solve.validity import sensors_trust  # noqa: E402
+from synthcap.synth.synthesis import RANDOM_RIG, TakeSpec, TakeSynthesizer  # noqa: E402
+from synthcap.vision.detector2d import detector_preset  # noqa: E402
 from synthcap.vision.hull_support import point_hull, views_with_foreground  # noqa: E402
+from synthcap.vision.matte_faults import load_fault_config  # noqa: E402
+from synthcap.vision.semantic import channel_names  # noqa: E402
 from synthcap.vision.voxel_grid import DEFAULT_RESOLUTION, DEFAULT_SIZE, config_grid  # noqa: E402
 
 DEFAULT_MOTIONS = ("procedural:walk?seconds=10", "procedural:random?seconds=10", "procedural:rom?seconds=100")
@@ -115,43 +121,7 @@ GT_COLOUR = (0, 220, 0)
 ESTIMATE_COLOUR = (230, 30, 30)
 _ROOT = TC21.index(ROOT_JOINT)
 _TC17 = joint_indices("tc17")
-
-
-def tc17_parents() -> np.ndarray:
-    """``(17,)`` parent of each ``tc17`` joint within ``tc17`` (its nearest TC21 ancestor in the set; -1 for the root)."""
-    inside = {TC21.index(n): k for k, n in enumerate(TC17)}
-    parents = []
-    for name in TC17:
-        j = TC21_PARENTS[TC21.index(name)]
-        while j >= 0 and j not in inside:
-            j = TC21_PARENTS[j]
-        parents.append(inside.get(j, -1))
-    return np.array(parents, dtype=np.int64)
-
-
-TC17_PARENTS = tc17_parents()
-
-
-def mpjpe(estimate: np.ndarray, truth: np.ndarray) -> float:
-    """Mean per-joint position error (metres) between two ``(J, 3)`` joint arrays."""
-    return float(np.linalg.norm(np.asarray(estimate, np.float64) - truth, axis=-1).mean())
-
-
-def draw_skeleton(image: np.ndarray, camera: Camera, joints: np.ndarray, colour: tuple[int, int, int],
-                  parents: np.ndarray = TC17_PARENTS) -> np.ndarray:
-    """Draw bones and joints of ``joints (J, 3)`` (world metres) projected by ``camera`` onto
-    ``image (H, W, 3)`` uint8 RGB in place; bones with an end behind the camera are skipped."""
-    proj = camera.project(np.asarray(joints, np.float64))
-    ok = proj.in_front & np.isfinite(proj.pixels).all(axis=-1)
-    shift = 4  # sub-pixel line positions: coordinates in 1/16 pixel
-    points = np.round(np.where(ok[:, None], proj.pixels, 0.0) * (1 << shift)).astype(np.int64)
-    radius = max(1, round(min(image.shape[:2]) / 90))
-    for j, p in enumerate(parents):
-        if ok[j] and p >= 0 and ok[p]:
-            cv2.line(image, tuple(map(int, points[j])), tuple(map(int, points[p])), colour, 1, cv2.LINE_AA, shift)
-    for j in np.flatnonzero(ok):
-        cv2.circle(image, tuple(map(int, points[j])), radius << shift, colour, -1, cv2.LINE_AA, shift)
-    return image
+_TC17_BONES = joint_set_bones("tc17")
 
 
 @dataclass(frozen=True)
@@ -164,8 +134,6 @@ class _ImuBounds:
 
     @classmethod
     def of_presets(cls, names: Sequence[str]) -> "_ImuBounds":
-        from synthcap.imu.presets import load_preset
-
         configs = [load_preset(n) for n in names]
 
         def bound(sensor: str) -> float:
@@ -186,14 +154,15 @@ def _choices(name: str, values: Sequence[str] | str) -> tuple[str, ...]:
 
 
 def _check_motion(where: str, source: object) -> str:
-    """``source`` if it is a non-empty string (a procedural one with a valid query)."""
+    """``source`` if it is a non-empty string that a registered motion format reads
+    (:func:`~synthcap.motion.formats.check_source`: a file or folder that exists, a
+    procedural source with a valid query)."""
     if not (isinstance(source, str) and source):
         raise ConfigError(f"{where}: a motion source must be a non-empty string, got {source!r}")
-    if is_procedural(source):
-        try:
-            parse_procedural(source)
-        except ConfigError as exc:
-            raise ConfigError(f"{where}: {exc}") from None
+    try:
+        check_source(source)
+    except (ConfigError, MotionFormatError) as exc:
+        raise ConfigError(f"{where}: {exc}") from None
     return source
 
 
@@ -226,7 +195,7 @@ def _with_seed(source: str, rng: np.random.Generator) -> str:
 
 
 def _require_pvh() -> None:
-    try:
+    try:  # deferred: the PVH stage (torch's grid sampling) loads only with include_pvh
         import synthcap.vision.centring  # noqa: F401
         import synthcap.vision.pvh  # noqa: F401
     except ImportError as exc:
@@ -306,8 +275,6 @@ class MocapReplayEnv(gymnasium.Env):
         self.semantic_mode, self.detector = semantic_mode, detector
         self.semantic_channels = self._semantic_channels()
         if self.semantic_channels:
-            from synthcap.vision.detector2d import detector_preset
-
             detector_preset(detector)  # an unknown preset fails here, not at the first reset
         self.include_rgb, self.include_magnetometer = _flag("include_rgb", include_rgb), _flag(
             "include_magnetometer", include_magnetometer)
@@ -341,8 +308,6 @@ class MocapReplayEnv(gymnasium.Env):
     def _semantic_channels(self) -> tuple[str, ...]:
         if self.semantic_mode is None:
             return ()
-        from synthcap.vision.semantic import channel_names
-
         return tuple(channel_names(self.semantic_mode, TC17))
 
     def _observation_space(self) -> spaces.Dict:
@@ -360,7 +325,7 @@ class MocapReplayEnv(gymnasium.Env):
         if self.include_rgb:
             keys["rgb"] = spaces.Box(0, 255, (V, H, W, 3), np.uint8)
         if self.include_pvh:
-            from synthcap.vision.centring import CentringConfig
+            from synthcap.vision.centring import CentringConfig  # deferred: the PVH stage loads only with include_pvh
 
             c, half = np.array(CentringConfig().capture_centre), np.array(CentringConfig().capture_size) / 2
             keys["pvh"] = spaces.Box(0.0, 1.0, (1 + len(self.semantic_channels), *self.pvh_grid.resolution), np.float32)
@@ -424,6 +389,19 @@ class MocapReplayEnv(gymnasium.Env):
         self._synth = None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Start an episode: draw (or take from ``options``) a take and show its frame 0.
+
+        Args:
+            seed: seeds ``self.np_random`` (Gymnasium); None keeps the current stream.
+            options: reset options (module docstring: ``motion``, ``body``, ``rig``,
+                ``imu_preset``, ``faults``, ``take_seed``), or None.
+
+        Returns:
+            ``(observation, info)`` of frame 0 (module docstring).
+
+        Raises:
+            ConfigError: a bad option (naming it).
+        """
         if options is not None and not isinstance(options, dict):
             raise ConfigError(f"MocapReplayEnv.reset: options must be a dict (keys {', '.join(RESET_OPTIONS)}) or None, "
                               f"got {type(options).__name__} {options!r:.80}")
@@ -435,11 +413,25 @@ class MocapReplayEnv(gymnasium.Env):
         return _copy(self._obs), self._info(self._sample)
 
     def step(self, action: np.ndarray):
+        """Score ``action`` against the observed frame and show the next one.
+
+        Args:
+            action: ``(17, 3)`` float, the tc17 joints minus the Hips, world axes, metres.
+
+        Returns:
+            ``(observation, reward, terminated, truncated, info)``: reward ``-MPJPE`` (metres);
+            ``terminated`` after the last frame is scored; ``info`` adds ``scored_frame`` and
+            ``mpjpe``.
+
+        Raises:
+            ResetNeeded: no episode is running.
+            InputFormatError: the action is not in the action space (saying why).
+        """
         if self._sample is None or self._ended:
             raise ResetNeeded("MocapReplayEnv.step: call reset() first (the episode has not started or has ended)")
         estimate = self._action(action)
         scored = self._sample
-        error = mpjpe(estimate, scored.joint_set("tc17", root_relative=True))
+        error = float(joint_distances(estimate, scored.joint_set("tc17", root_relative=True)).mean())  # MPJPE, metres
         self._scored = (scored, estimate)
         self._ended = scored.index == self._synth.num_frames - 1
         if not self._ended:
@@ -490,6 +482,12 @@ class MocapReplayEnv(gymnasium.Env):
 
     # ------------------------------------------------------------------ render and close
     def render(self) -> np.ndarray | None:
+        """``(H, W, 3)`` uint8 RGB of view ``render_view`` of the last scored frame, truth in green
+        and the last action (placed at the true root) in red; None without ``render_mode``.
+
+        Raises:
+            ResetNeeded: no episode has started.
+        """
         if self.render_mode is None:
             gymnasium.logger.warn("MocapReplayEnv.render: no render_mode was given at construction")
             return None
@@ -498,13 +496,17 @@ class MocapReplayEnv(gymnasium.Env):
         sample, estimate = self._scored if self._scored is not None else (self._sample, None)
         camera = sample.take.cameras[self.render_view]
         image = np.array(sample.rgb[self.render_view], dtype=np.uint8)
-        root = sample.joints[_ROOT]
-        draw_skeleton(image, camera, sample.joint_set("tc17"), GT_COLOUR)
+        skeletons = [(sample.joint_set("tc17"), GT_COLOUR)]
         if estimate is not None:
-            draw_skeleton(image, camera, estimate + root, ESTIMATE_COLOUR)
+            skeletons.append((estimate + sample.joints[_ROOT], ESTIMATE_COLOUR))
+        radius = max(1, round(min(image.shape[:2]) / 90))
+        for joints, colour in skeletons:
+            pixels, drawn = project_skeleton(camera, joints)
+            draw_skeleton(image, pixels, _TC17_BONES, colour, drawn, thickness=1, radius=radius)
         return image
 
     def close(self) -> None:
+        """Release the take's renderer; a later :meth:`reset` starts a new one."""
         self._close_take()
         self._sample = self._obs = self._scored = None
 
@@ -547,10 +549,6 @@ def _observed_joints(s: Sample) -> dict[str, np.ndarray]:
 
 def _check_preset(option: str, name: object) -> None:
     """Load the preset ``name`` of reset option / choice set ``option`` (ConfigError if it is bad)."""
-    from synthcap.body.shapes import load_body_shape
-    from synthcap.imu.presets import load_preset
-    from synthcap.vision.matte_faults import load_fault_config
-
     if not (isinstance(name, str) and name):
         raise ConfigError(f"MocapReplayEnv: {option} must be a preset name or .toml path, got {name!r}")
     if option == "rig":
@@ -577,4 +575,4 @@ def _copy(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {k: v.copy() for k, v in obs.items()}
 
 
-__all__ = ["DEFAULT_MOTIONS", "DEFAULT_BODIES", "MocapReplayEnv", "TC17_PARENTS", "draw_skeleton", "mpjpe", "tc17_parents"]
+__all__ = ["DEFAULT_MOTIONS", "DEFAULT_BODIES", "MocapReplayEnv"]
