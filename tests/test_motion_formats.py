@@ -54,6 +54,20 @@ def test_each_source_kind_is_recognised_by_its_format(tc_take, tmp_path):
     assert formats.recognise(f"{DM_TRAJECTORIES}#cmuv2019_002")[1].fragment == "cmuv2019_002"
 
 
+@needs_data
+def test_source_files_are_the_files_the_format_reads(tc_take, tmp_path):
+    amc, skeleton = tmp_path / "walk.amc", tmp_path / "body.asf"
+    amc.write_text(":FULLY-SPECIFIED\n")
+    skeleton.write_text(":version 1.10\n")
+    bvh = MOCAP / "cmu_09_08.bvh"
+    assert formats.source_files(str(bvh)) == (bvh,)
+    assert formats.source_files(str(amc)) == (skeleton, amc)  # the only .asf beside it
+    assert formats.source_files(str(tc_take)) == tuple(tc_take / n for n in formats.TOTALCAPTURE_GT_FILES)
+    assert formats.source_files(f"{DM_TRAJECTORIES}#cmuv2019_002") == (DM_TRAJECTORIES,)
+    assert formats.source_files("procedural:walk") == ()
+    assert formats.source_files(str(tmp_path / "missing.bvh")) == ()
+
+
 def test_importer_options_are_the_readers_parameters_after_its_inputs():
     assert formats.BVH.options == ("units", "up", "name_table", "skip_frames", "translation_tolerance", "position_channels")
     assert formats.ASF_AMC.options == ("fps", "length_unit_m")

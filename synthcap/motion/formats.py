@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from synthcap.errors import ConfigError, MotionFormatError
+from synthcap.errors import ConfigError, MotionFormatError, SynthcapError
 from synthcap.motion.asf_amc import load_asf_amc
 from synthcap.motion.bvh import load_bvh
 from synthcap.motion.dm_cmu import list_clips, load_dm_cmu
@@ -333,6 +333,19 @@ def _format_of_path(path: Path) -> MotionFormat:
             return fmt
     raise MotionFormatError(
         f"unknown motion file kind {path.suffix.lower()!r}; expected {describe_sources()}", path)
+
+
+def source_files(source: str | Path) -> tuple[Path, ...]:
+    """The files a motion source reads, as its format resolves them (the ASF beside an AMC, the
+    two ground-truth files of a TotalCapture folder, the HDF5 file of ``traj.h5#clip``): what a
+    take's record of its inputs hashes. Empty for a ``prefix:`` source; files that do not exist,
+    or a source that does not resolve, are left out (the motion's import reports them)."""
+    try:
+        fmt, ref = recognise(source)
+        args, _ = fmt.inputs(ref)
+    except SynthcapError:
+        return ()
+    return tuple(a for a in args if isinstance(a, Path) and a.is_file())
 
 
 def check_source(source: str | Path) -> MotionFormat:

@@ -32,14 +32,13 @@ from synthcap import assets
 from synthcap.assets import read_config_file
 from synthcap.body.shapes import load_body_shape, random_height
 from synthcap.errors import ConfigError
+from synthcap.motion.formats import describe_sources, find_motion_files
 from synthcap.motion.procedural import is_procedural, parse_procedural
 from synthcap.synth.synthesis import MATTE_SOURCES, OCCLUSION_MODES, PLACEMENTS, RANDOM_RIG, TakeSpec
 from synthcap.text_input import parse_count
 from synthcap.vision.semantic import MODES, check_missing
 from synthcap.vision.voxel_grid import DEFAULT_RESOLUTION, DEFAULT_SIZE, RESOLUTION_RANGE, SIZE_RANGE
 
-MOTION_SUFFIXES = (".bvh", ".amc", ".h5", ".hdf5")
-TOTALCAPTURE_MARKER = "gt_skel_gbl_pos.txt"
 NO_DETECTOR = "none"
 MAX_TAKES = 100_000
 # Inclusive ranges of the numeric keys (why: an 8K-class image side is the most a renderer
@@ -397,8 +396,7 @@ def _check_motion(source: str, i: int, m: MotionEntry) -> int:
             raise ConfigError(f"{source}: key '{key}.folder': no such folder {m.folder!r}")
         count = len(folder_motions(folder, m.recursive))
         if not count:
-            raise ConfigError(f"{source}: key '{key}.folder': {m.folder!r} holds no motion files "
-                              f"({', '.join(MOTION_SUFFIXES)} or TotalCapture folders with {TOTALCAPTURE_MARKER})")
+            raise ConfigError(f"{source}: key '{key}.folder': {m.folder!r} holds no motion files ({describe_sources()})")
         return count
     if is_procedural(m.source):
         try:
@@ -410,15 +408,9 @@ def _check_motion(source: str, i: int, m: MotionEntry) -> int:
 
 # ---------------------------------------------------------------------- the plan
 def folder_motions(folder: Path, recursive: bool = False) -> list[str]:
-    """Motion sources in ``folder``: motion files by suffix and TotalCapture take folders, sorted."""
-    pattern = "**/*" if recursive else "*"
-    out = []
-    for p in sorted(folder.glob(pattern)):
-        if p.is_file() and p.suffix.lower() in MOTION_SUFFIXES:
-            out.append(str(p))
-        elif p.is_dir() and (p / TOTALCAPTURE_MARKER).is_file():
-            out.append(str(p))
-    return out
+    """Motion sources in ``folder`` (sorted): the files and take folders a registered motion
+    format recognises (:func:`synthcap.motion.formats.find_motion_files`)."""
+    return find_motion_files(folder, recursive)
 
 
 def motion_sources(config: GenerateConfig) -> list[tuple[str, float]]:

@@ -27,7 +27,7 @@ from synthcap.data.hdf5_take import camera_to_dict
 from synthcap.data.provenance import plain
 from synthcap.imu.config import ImuConfig
 from synthcap.imu.simulate import resolve_config
-from synthcap.motion.sources import TOTALCAPTURE_GT_FILES
+from synthcap.motion.formats import source_files
 from synthcap.render.plates import PlateSpec, read_plate
 from synthcap.vision.centring import CentringConfig
 from synthcap.vision.detector_config import DetectorConfig, detector_preset
@@ -125,28 +125,8 @@ def resolve_take_inputs(spec: Any, cache: dict | None = None) -> TakeInputs:
         detector=detector,
         occluders=OccluderConfig(count=spec.occluders),
         centring=CentringConfig(),
-        motion_files={str(p): _file_sha256(str(p), *_stamp(p)) for p in motion_files(spec.motion)},
+        motion_files={str(p): _file_sha256(str(p), *_stamp(p)) for p in source_files(spec.motion)},
     )
-
-
-def motion_files(source: str) -> list[Path]:
-    """The files a motion source string reads (:func:`~synthcap.motion.sources.load_motion`):
-    none for ``procedural:``; the file of ``clip.bvh`` / ``traj.h5#clip``; both of
-    ``skel.asf:walk.amc``; for ``walk.amc`` alone also ``walk.asf`` beside it if present; the
-    two ground-truth files of a TotalCapture folder. Files that do not exist are left out
-    (the motion's import reports them)."""
-    if source.startswith("procedural:"):
-        return []
-    paths = [Path(p) for p in source.split("#")[0].split(":") if p]
-    out: list[Path] = []
-    for path in paths:
-        if path.is_dir():
-            out += [path / name for name in TOTALCAPTURE_GT_FILES]
-        else:
-            out.append(path)
-            if path.suffix.lower() == ".amc" and len(paths) == 1:
-                out.append(path.with_suffix(".asf"))
-    return [p for p in out if p.is_file()]
 
 
 def _stamp(path: Path) -> tuple[int, int]:
@@ -165,4 +145,4 @@ def _file_sha256(path: str, mtime_ns: int, size: int) -> str:
     return digest.hexdigest()
 
 
-__all__ = ["RANDOM_RIG", "TakeInputs", "motion_files", "resolve_take_inputs"]
+__all__ = ["RANDOM_RIG", "TakeInputs", "resolve_take_inputs"]
