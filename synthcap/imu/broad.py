@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import h5py
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
@@ -70,8 +71,6 @@ def trial_paths(root: str | Path) -> list[Path]:
 def load_trial(path: str | Path) -> BroadTrial:
     """Read one trial file; a missing field, a wrong shape or no movement phase raises
     :class:`InputFormatError` naming the file and the field."""
-    import h5py
-
     path = Path(path)
     check_global_heaps(path)
     try:

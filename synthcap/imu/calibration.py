@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from synthcap import rotations
+from synthcap.errors import ConfigError
 from synthcap.imu.ahrs import imu_world_to_world
 from synthcap.imu.config import EarthFieldConfig, TposeErrorConfig
 from synthcap.imu.readings import ImuCalibration
@@ -171,7 +172,6 @@ def calibrate_from_motion(orientation: np.ndarray, bones: np.ndarray, lags: tupl
         ConfigError: a sensor has no frame with both orientations finite, or the sensors'
             motion turns about one axis only (R_iw is then free about it).
     """
-    from synthcap.errors import ConfigError
 
     orientation, bones = np.asarray(orientation, np.float64), np.asarray(bones, np.float64)
     ok = np.isfinite(orientation).all(-1) & np.isfinite(bones).all(-1)
@@ -209,7 +209,6 @@ def find_calibration_window(orientation: np.ndarray, bones: np.ndarray, start: i
     """The first window ``(start, frames)`` that :func:`calibrate_from_motion` accepts: the
     given start with 2, 4, 8 ... times the frames, then later starts (steps of ``frames``) with
     the given length; None when no window of the take will do."""
-    from synthcap.errors import ConfigError
 
     total = len(orientation)
     candidates = [(start, frames * 2**k) for k in range(1, 12) if start + frames * 2 ** (k - 1) < total]

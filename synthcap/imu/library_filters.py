@@ -17,6 +17,7 @@ world (x magnetic north, z up), the frame of :func:`synthcap.imu.ahrs.run_ahrs`.
 from __future__ import annotations
 
 import numpy as np
+import vqf
 
 from synthcap import rotations
 
@@ -27,15 +28,13 @@ _NWU_FROM_ENU = rotations.from_axis_angle(np.array([0.0, 0.0, -np.pi / 2]))
 
 def run_vqf(gyro: np.ndarray, acc: np.ndarray, mag: np.ndarray, fps: float) -> np.ndarray:
     """``vqf.VQF`` (real time, default parameters) over one sensor's samples."""
-    import vqf
-
     out = vqf.VQF(1.0 / fps).updateBatch(*(np.ascontiguousarray(v, dtype=np.float64) for v in (gyro, acc, mag)))
     return rotations.multiply(_NWU_FROM_ENU, out["quat9D"])
 
 
 def run_imufusion(gyro: np.ndarray, acc: np.ndarray, mag: np.ndarray, fps: float) -> np.ndarray:
     """``imufusion.Ahrs`` (its example's settings) over one sensor's samples."""
-    import imufusion
+    import imufusion  # deferred: imufusion is an optional (dev extra) dependency
 
     ahrs = imufusion.Ahrs()
     ahrs.set_settings(imufusion.AhrsSettings(

@@ -23,21 +23,19 @@ import hashlib
 import json
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
+from synthcap.data.hdf5_take import open_take, take_paths
 from synthcap.errors import ConfigError, InputFormatError
-
-if TYPE_CHECKING:  # the solver (torch) is imported by the functions that use it: the CLI stays light
-    from synthcap.solve.take_solve import TakeSolveConfig
+from synthcap.solve.pose_prior import load_prior, save_prior
+from synthcap.solve.take_solve import TakeSolveConfig, fit_take_prior, solve_take_trusted
 
 
 def _config_json(config: TakeSolveConfig) -> str:
     """The settings stamp of a solved file: the config, with the prior by its content (a
     refitted identical prior keeps the files; a different one redoes them)."""
-    from synthcap.solve.pose_prior import load_prior
-
     table = dataclasses.asdict(config)
     if config.prior:
         prior = load_prior(config.prior)
@@ -73,9 +71,6 @@ def write_solved_dir(takes: str | Path | Sequence[str | Path], out_dir: str | Pa
     ``out_dir/<take name>.npz`` (see the module docstring); returns the files in take order.
     A file already there with the same config is not recomputed. ``config`` None: the
     default :class:`TakeSolveConfig` (full energy, no prior)."""
-    from synthcap.data.hdf5_take import open_take, take_paths
-    from synthcap.solve.take_solve import TakeSolveConfig, solve_take_trusted
-
     config = config if config is not None else TakeSolveConfig()
 
     out = Path(out_dir)
@@ -97,10 +92,6 @@ def write_solved_dir(takes: str | Path | Sequence[str | Path], out_dir: str | Pa
 
 def write_prior(takes: str | Path | Sequence[str | Path], path: str | Path, variance: float = 0.95) -> Path:
     """Fit the PCA pose prior on the motions of ``takes`` and save it (``.npz``, atomic)."""
-    from synthcap.data.hdf5_take import take_paths
-    from synthcap.solve.pose_prior import save_prior
-    from synthcap.solve.take_solve import fit_take_prior
-
     path = Path(path)
     if not 0.0 < variance <= 1.0:
         raise ConfigError(f"fit-prior: the kept variance must lie in (0, 1], got {variance}")
@@ -136,8 +127,6 @@ def add_solve_imu_parser(subparsers: argparse._SubParsersAction) -> argparse.Arg
 
 
 def run_solve_imu(args: argparse.Namespace) -> int:
-    from synthcap.solve.take_solve import TakeSolveConfig
-
     config = TakeSolveConfig(method=args.method, prior=str(args.prior))
     paths = write_solved_dir(args.takes, args.out, config, progress=lambda n: print(f"solving {n}", flush=True))
     print(f"wrote {len(paths)} solved takes to {args.out}")

@@ -47,6 +47,8 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
+from scipy.signal import lfilter
+from scipy.special import ndtr
 
 from synthcap.cameras.model import Camera
 from synthcap.errors import ConfigError, InputFormatError
@@ -178,8 +180,6 @@ def ou_process(num_frames: int, shape: tuple[int, ...], sd: float, correlation_f
                rng: np.random.Generator) -> np.ndarray:
     """``(T, *shape)`` float64 stationary Ornstein-Uhlenbeck samples: lag-k autocorrelation
     ``exp(-k / correlation_frames)``, standard deviation ``sd``."""
-    from scipy.signal import lfilter
-
     a = float(np.exp(-1.0 / correlation_frames))
     eps = rng.standard_normal((num_frames,) + shape)
     before = rng.standard_normal((1,) + shape) * sd  # the state before frame 0, stationary
@@ -323,8 +323,6 @@ def simulate_track(config: DetectorConfig, joints: np.ndarray, joint_names: Sequ
             lost |= markov_runs(b.joint_onset, b.joint_mean_frames, (V, J), T, rng)
     occlusion_draw = None
     if b.occlusion_correlation_time > 0:
-        from scipy.special import ndtr
-
         occlusion_draw = ndtr(ou_process(T, (V, J), 1.0, b.occlusion_correlation_time * fps, rng)).astype(np.float32)
     lures = _lure_events(config, joints, names, V, rng, props)
     return DetectorTrack(names, T, body, offsets, drift, swapped, lost, occlusion_draw, lures)
