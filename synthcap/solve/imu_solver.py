@@ -97,12 +97,21 @@ class SolveProblem:
     free: torch.Tensor          # (66,) 1 for unknowns that move
 
     def prior_tensors(self) -> tuple[torch.Tensor, ...]:
+        """The prior's ``mean``, ``components``, ``std`` and ``bound`` as float64 tensors (``prior`` must be set)."""
         p = self.prior
         return tuple(torch.as_tensor(a, dtype=torch.float64) for a in (p.mean, p.components, p.std, p.bound))
 
 
 def site_offsets(skeleton: Skeleton, placement: PlacementConfig | None = None) -> np.ndarray:
-    """``(13, 3)`` nominal sensor sites in their segment frames (the placement without jitter)."""
+    """The nominal sensor sites of a skeleton: the placement without its position and orientation jitter.
+
+    Args:
+        skeleton: the performer's rig (rest pose).
+        placement: the take's placement (only ``radius_m`` is used); None: the default.
+
+    Returns:
+        ``(13, 3)`` site offsets, metres, in their segment (bone) frames, ``IMU_NAMES`` order.
+    """
     cfg = placement or PlacementConfig()
     nominal = PlacementConfig(radius_m=cfg.radius_m, position_jitter_m=0.0, orientation_jitter_deg=0.0)
     return place_sensors(skeleton, nominal, np.random.default_rng(0)).offsets
@@ -252,13 +261,31 @@ class ImuSolver:
         return lin
 
     def solve(self, readings: ImuReadings, calibration: ImuCalibration | None = None) -> SolvedPose:
-        """Solve every IMU frame; returns the pose with the root at the rest root position.
-        Causal: the same numbers as :meth:`stream` fed frame by frame."""
+        """Solve every IMU frame; causal, the same numbers as :meth:`stream` fed frame by frame.
+
+        Args:
+            readings: the 13 sensors' readings, ``K`` samples at ``readings.fps`` Hz.
+            calibration: overrides ``readings.calibration``.
+
+        Returns:
+            The :class:`SolvedPose`, ``K`` frames, root at the rest root position (compare root-relative).
+
+        Raises:
+            SynthcapError: no calibration, or not the 13 TotalCapture sensors.
+        """
         stream = self.stream(usable_calibration(readings, calibration), readings.fps)
         return solved_pose(self.body, stream.push(readings.orientation, readings.acceleration, readings.valid))
 
     def stream(self, calibration: ImuCalibration, fps: float) -> "SolveStream":
-        """A causal solve of the readings pushed to it in order (one frame or many at a time)."""
+        """A causal solve of readings pushed to it in order (one frame or many at a time).
+
+        Args:
+            calibration: the T-pose calibration, ``(13, 4)`` ``ref`` and ``bone``.
+            fps: the IMU sample rate, Hz (the acceleration term's frame period is 1 / fps).
+
+        Returns:
+            A fresh :class:`SolveStream`.
+        """
         return SolveStream(self, calibration, fps)
 
     def _solve_window(self, x, root_ref, args, lin):
@@ -316,8 +343,17 @@ class SolveStream:
         self._ref = np.where(np.isfinite(calibration.ref), calibration.ref, IDENTITY)
 
     def push(self, orientation: np.ndarray, acceleration: np.ndarray, valid: np.ndarray) -> np.ndarray:
-        """Frames ``(K, 13, 4)`` / ``(K, 13, 3)`` / ``(K, 13)`` (as :class:`ImuReadings`) ->
-        ``(K, 21, 4)`` wxyz local rotations of the solved TC21 pose."""
+        """Solve the next ``K`` frames.
+
+        Args:
+            orientation: ``(K, 13, 4)`` wxyz sensor -> IMU world (as :class:`ImuReadings`).
+            acceleration: ``(K, 13, 3)`` specific force, m/s^2, sensor frame, gravity included.
+            valid: ``(K, 13)`` bool valid flags.
+
+        Returns:
+            ``(K, 21, 4)`` wxyz local rotations of the solved TC21 pose (joint -> TC21 parent; the
+            root's: root -> world), canonical (w >= 0).
+        """
         window, out, i = self.solver.config.window, [], 0
         while i < len(orientation):
             j = min(len(orientation), i + window - self.frame % window)
@@ -395,8 +431,19 @@ def _check(config: SolverConfig, sites: np.ndarray) -> None:
 
 
 def world_accelerations(readings: ImuReadings, calibration: ImuCalibration | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Measured site accelerations in the world with gravity removed, ``(K, 13, 3)`` m/s^2
-    (R_iw R_m f + g), and where they are valid ``(K, 13)`` (NaN samples are zeroed)."""
+    """Measured site accelerations in the world with gravity removed (R_iw R_m f + g).
+
+    Args:
+        readings: the 13 sensors' readings, ``K`` samples.
+        calibration: overrides ``readings.calibration``.
+
+    Returns:
+        ``(acc, ok)``: ``(K, 13, 3)`` m/s^2, world frame (Z-up), zero where not usable, and the
+        ``(K, 13)`` bool mask (usable orientation and finite acceleration).
+
+    Raises:
+        SynthcapError: no calibration, or not the 13 TotalCapture sensors.
+    """
     calib = usable_calibration(readings, calibration)
     ok = valid_orientations(readings, calib) & np.all(np.isfinite(readings.acceleration), axis=-1)
     q = np.where(ok[..., None], readings.orientation, np.array([1.0, 0.0, 0.0, 0.0]))

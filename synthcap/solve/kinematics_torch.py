@@ -57,12 +57,14 @@ class Tc21Body:
         return cls(offsets, idx)
 
     def motion_joints(self, motion: Motion) -> np.ndarray:
-        """``(T, 21, 3)`` world TC21 joint positions of a motion of the source rig (numpy FK)."""
+        """``(T, 21, 3)`` world TC21 joint positions, metres, of ``motion``, a motion of the source rig (numpy FK)."""
         return motion.joint_positions()[:, self.rig_indices]
 
     def motion_local_rotations(self, motion: Motion) -> np.ndarray:
-        """``(T, 21, 4)`` wxyz local rotations of the TC21 joints relative to their TC21
-        parents (equal to the rig's own where the rig has no joints in between)."""
+        """``(T, 21, 4)`` wxyz local rotations of the TC21 joints of ``motion`` (a motion of the
+        source rig) relative to their TC21 parents (equal to the rig's own where the rig has no
+        joints in between; the root's: root -> world), canonical (w >= 0).
+        """
         glob = motion.global_transforms()[1][:, self.rig_indices]
         out = glob.copy()
         par = np.asarray(TC21_PARENTS)
@@ -84,8 +86,9 @@ _SKEW_BASIS = np.array([[0, 0, 0, 0, 0, -1, 0, 1, 0], [0, 0, 1, 0, 0, 0, -1, 0, 
 
 
 def exp_map(v: torch.Tensor) -> torch.Tensor:
-    """Rodrigues: rotation vectors ``(..., 3)`` (radians) -> rotation matrices ``(..., 3, 3)``,
-    smooth (Taylor series) at zero so autograd Jacobians stay finite."""
+    """Rodrigues: rotation vectors ``v`` ``(..., 3)`` (radians) -> rotation matrices ``(..., 3, 3)``,
+    smooth (Taylor series) at zero so autograd Jacobians stay finite.
+    """
     a2 = (v * v).sum(-1, keepdim=True)[..., None]
     small = a2 < 1e-8
     a = torch.sqrt(torch.where(small, torch.ones_like(a2), a2))
@@ -122,8 +125,9 @@ _PARENTS = list(TC21_PARENTS[1:])
 
 
 def right_jacobian(v: torch.Tensor) -> torch.Tensor:
-    """Right Jacobian of the exponential map at rotation vectors ``(..., 3)``: d exp(v) =
-    exp(v) [J_r(v) dv]_x. ``(..., 3, 3)``."""
+    """Right Jacobian ``(..., 3, 3)`` of the exponential map at rotation vectors ``v`` ``(..., 3)``
+    (radians): d exp(v) = exp(v) [J_r(v) dv]_x.
+    """
     a2 = (v * v).sum(-1, keepdim=True)[..., None]
     small = a2 < 1e-8
     safe = torch.where(small, torch.ones_like(a2), a2)

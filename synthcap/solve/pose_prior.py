@@ -61,12 +61,24 @@ class PosePrior:
 
     @property
     def num_components(self) -> int:
+        """The number ``k`` of principal directions kept."""
         return int(self.components.shape[0])
 
 
 def pose_vectors(motion: Motion, rest: RestFrames | None = None) -> np.ndarray:
-    """``(T, 60)`` pose vectors of a motion of any rig with a name table; ``rest``: the rig's
-    rest frames (default :func:`~synthcap.motion.rest_frames.rest_frames` of the motion)."""
+    """The pose vectors (module docstring) of a motion of any rig with a name table.
+
+    Args:
+        motion: ``T`` frames of a rig that :func:`~synthcap.motion.joint_sets.find_name_table` knows.
+        rest: the rig's rest frames; None: :func:`~synthcap.motion.rest_frames.rest_frames` of the motion.
+
+    Returns:
+        ``(T, 60)`` float64 rotation vectors, radians, of the 20 non-root TC21 joints'
+        canonical local rotations, joint-major in TC21 order.
+
+    Raises:
+        NameTableError: the rig has no name table, or its table lacks the root.
+    """
     canonical = (rest or rest_frames(motion.skeleton, motion)).canonical_motion(motion)
     local = spread_chains(Tc21Body.from_skeleton(canonical.skeleton).motion_local_rotations(canonical))
     return rotations.to_axis_angle(local[:, 1:]).reshape(len(local), POSE_DIM)
@@ -89,7 +101,13 @@ def fit_prior(motions: Iterable[Motion], variance: float = 0.95, stride: int = 2
 
 
 def save_prior(prior: PosePrior, path: str | Path) -> None:
-    """Write ``prior`` as ``.npz`` with its format tag and joint names."""
+    """Write ``prior`` as ``.npz`` with its format tag and joint names (not atomic: see
+    :func:`synthcap.solve.solved_files.write_prior`).
+
+    Args:
+        prior: the fitted prior.
+        path: the file (numpy adds ``.npz`` when the name lacks it).
+    """
     np.savez(
         Path(path), format=np.array(FORMAT), joints=np.array(POSE_JOINTS), mean=prior.mean,
         components=prior.components, std=prior.std, bound=prior.bound, sources=np.array(prior.sources, dtype=str),
@@ -97,8 +115,20 @@ def save_prior(prior: PosePrior, path: str | Path) -> None:
 
 
 def load_prior(path: str | Path) -> PosePrior:
-    """Read a prior written by :func:`save_prior`; raises :class:`PriorFormatError` naming the
-    file and what is wrong."""
+    """Read a prior written by :func:`save_prior`.
+
+    Args:
+        path: the ``.npz`` file.
+
+    Returns:
+        The :class:`PosePrior`, arrays float64 (``mean`` ``(60,)``, ``components`` ``(k, 60)``,
+        ``std`` and ``bound`` ``(k,)``, radians).
+
+    Raises:
+        PriorFormatError: the file is unreadable, lacks an array, is of an older format (refit
+            it) or another format, or an array has the wrong shape, dtype or non-finite values;
+            the message names the file.
+    """
     path = Path(path)
     data = read_npz(path, "pose prior", PriorFormatError)
     missing = {"format", "joints", "mean", "components", "std", "bound", "sources"} - set(data)

@@ -67,10 +67,21 @@ def _up_to_date(path: Path, config_json: str) -> bool:
 def write_solved_dir(takes: str | Path | Sequence[str | Path], out_dir: str | Path,
                      config: TakeSolveConfig | None = None,
                      progress: Callable[[str], None] | None = None) -> list[Path]:
-    """Solve the IMUs of every take of ``takes`` (folder, index or files) into
-    ``out_dir/<take name>.npz`` (see the module docstring); returns the files in take order.
-    A file already there with the same config is not recomputed. ``config`` None: the
-    default :class:`TakeSolveConfig` (full energy, no prior)."""
+    """Solve the IMUs of every take of ``takes`` into ``out_dir/<take name>.npz`` (module
+    docstring); a file already there with the same config is not recomputed.
+
+    Args:
+        takes: a folder of takes (its ``index.json`` or ``*.h5``), one take file, or a list of them.
+        out_dir: the output folder (created).
+        config: the solve; None: the default :class:`TakeSolveConfig` (full energy, no prior).
+        progress: called with each take's name before it is solved (not for kept files).
+
+    Returns:
+        The ``.npz`` paths, in take order.
+
+    Raises:
+        InputFormatError: no takes found, a take file unreadable, or the prior file not a prior.
+    """
     config = config if config is not None else TakeSolveConfig()
 
     out = Path(out_dir)
@@ -91,7 +102,20 @@ def write_solved_dir(takes: str | Path | Sequence[str | Path], out_dir: str | Pa
 
 
 def write_prior(takes: str | Path | Sequence[str | Path], path: str | Path, variance: float = 0.95) -> Path:
-    """Fit the PCA pose prior on the motions of ``takes`` and save it (``.npz``, atomic)."""
+    """Fit the PCA pose prior on the motions of ``takes`` and save it (``.npz``, atomic).
+
+    Args:
+        takes: a folder of training takes, one take file, or a list of them.
+        path: the prior file; must end in ``.npz`` (its folder is created).
+        variance: the fraction of the pose variance kept, in (0, 1].
+
+    Returns:
+        ``path``.
+
+    Raises:
+        ConfigError: ``variance`` outside (0, 1].
+        InputFormatError: ``path`` does not end in ``.npz``, or no takes are found.
+    """
     path = Path(path)
     if not 0.0 < variance <= 1.0:
         raise ConfigError(f"fit-prior: the kept variance must lie in (0, 1], got {variance}")
@@ -110,7 +134,7 @@ def write_prior(takes: str | Path | Sequence[str | Path], path: str | Path, vari
 
 # ---------------------------------------------------------------------------- commands
 def add_solve_imu_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``solve-imu`` subcommand (sets ``func``)."""
+    """Add the ``solve-imu`` subcommand to ``subparsers`` (sets ``func``); returns its parser."""
     p = subparsers.add_parser(
         "solve-imu", help="solve the IMUs of a folder of takes into <take>.npz files (the solved-IMU stream)",
         description="Per take, the IMU kinematic solve (paper 3.4) from the take's readings and T-pose "
@@ -127,6 +151,7 @@ def add_solve_imu_parser(subparsers: argparse._SubParsersAction) -> argparse.Arg
 
 
 def run_solve_imu(args: argparse.Namespace) -> int:
+    """Run ``synthcap solve-imu`` with the parsed ``args``; returns the exit status 0."""
     config = TakeSolveConfig(method=args.method, prior=str(args.prior))
     paths = write_solved_dir(args.takes, args.out, config, progress=lambda n: print(f"solving {n}", flush=True))
     print(f"wrote {len(paths)} solved takes to {args.out}")
@@ -134,7 +159,7 @@ def run_solve_imu(args: argparse.Namespace) -> int:
 
 
 def add_fit_prior_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``fit-prior`` subcommand (sets ``func``)."""
+    """Add the ``fit-prior`` subcommand to ``subparsers`` (sets ``func``); returns its parser."""
     p = subparsers.add_parser(
         "fit-prior", help="fit the IMU solve's PCA pose prior on training takes",
         description="PCA of the local joint rotations of the training takes' motions (Malleson et al. "
@@ -147,6 +172,7 @@ def add_fit_prior_parser(subparsers: argparse._SubParsersAction) -> argparse.Arg
 
 
 def run_fit_prior(args: argparse.Namespace) -> int:
+    """Run ``synthcap fit-prior`` with the parsed ``args``; returns the exit status 0."""
     path = write_prior(args.takes, args.out, args.variance)
     print(f"wrote {path}")
     return 0

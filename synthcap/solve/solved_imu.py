@@ -45,7 +45,15 @@ class SolvedPose:
     root_positions: np.ndarray
 
     def joint_set(self, name: str = "tc17", root_relative: bool = True) -> np.ndarray:
-        """``(T, J, 3)`` joints of set ``tc21`` / ``tc17`` / ``tc16``."""
+        """The solved joints of one TotalCapture joint set.
+
+        Args:
+            name: ``"tc21"``, ``"tc17"`` or ``"tc16"``.
+            root_relative: subtract the Hips (root) position from every joint.
+
+        Returns:
+            ``(T, J, 3)`` joint positions, metres, world frame (Z-up), J = 21 / 17 / 16.
+        """
         return select_joints(self.joints, name, root_relative)
 
 
@@ -55,15 +63,36 @@ def tc21_skeleton(body: Tc21Body) -> Skeleton:
 
 
 def solved_pose(body: Tc21Body, local: np.ndarray, root_positions: np.ndarray | None = None) -> SolvedPose:
-    """FK of ``local (T, 21, 4)`` on ``body``; the root at rest unless ``root_positions`` given."""
+    """Forward kinematics of TC21 local rotations on ``body``.
+
+    Args:
+        body: the performer's TC21 tree (offsets in metres).
+        local: ``(T, 21, 4)`` wxyz local rotations (joint -> TC21 parent; the root's: root -> world).
+        root_positions: ``(T, 3)`` root positions, metres, world frame; None: the rest root
+            position ``body.offsets[0]`` at every frame.
+
+    Returns:
+        The :class:`SolvedPose` (``joints`` ``(T, 21, 3)`` world metres).
+    """
     t = local.shape[0]
     root = np.broadcast_to(body.offsets[0], (t, 3)).copy() if root_positions is None else root_positions
     return SolvedPose(local, forward_kinematics(tc21_skeleton(body), root, local)[0], root)
 
 
 def usable_calibration(readings: ImuReadings, calibration: ImuCalibration | None = None) -> ImuCalibration:
-    """The given calibration or the readings' own; raises SynthcapError when there is none
-    or the readings are not the 13 TotalCapture sensors."""
+    """The calibration the solve uses: ``calibration`` if given, else the readings' own.
+
+    Args:
+        readings: the 13 TotalCapture sensors' readings.
+        calibration: an explicit T-pose calibration (overrides ``readings.calibration``).
+
+    Returns:
+        The :class:`ImuCalibration` (``(13, 4)`` ``ref`` and ``bone``).
+
+    Raises:
+        SynthcapError: there is no calibration, or the readings are not the 13 sensors
+            ``IMU_NAMES`` in that order.
+    """
     calib = calibration if calibration is not None else readings.calibration
     if calib is None:
         raise SynthcapError("the IMU readings carry no T-pose calibration: simulate with calibrate=True or pass one")
@@ -73,24 +102,60 @@ def usable_calibration(readings: ImuReadings, calibration: ImuCalibration | None
 
 
 def calibrated_sensors(calibration: ImuCalibration) -> np.ndarray:
-    """``(13,)`` sensors with a finite calibration (one lost during the T-pose has NaN)."""
+    """Which sensors have a usable calibration (one lost during the T-pose has NaN).
+
+    Args:
+        calibration: ``ref`` and ``bone`` ``(S, 4)`` wxyz.
+
+    Returns:
+        ``(S,)`` bool, True where both quaternions are finite.
+    """
     return np.all(np.isfinite(calibration.bone), axis=-1) & np.all(np.isfinite(calibration.ref), axis=-1)
 
 
 def usable_samples(orientation: np.ndarray, valid: np.ndarray, calibrated: np.ndarray) -> np.ndarray:
-    """``(K, 13)`` where a sample is usable: flagged valid, finite, and its sensor calibrated."""
+    """Where a sample is usable: flagged valid, finite, and its sensor calibrated.
+
+    Args:
+        orientation: ``(K, S, 4)`` wxyz sensor -> IMU world orientations.
+        valid: ``(K, S)`` the readings' valid flags.
+        calibrated: ``(S,)`` bool, from :func:`calibrated_sensors`.
+
+    Returns:
+        ``(K, S)`` bool.
+    """
     return np.asarray(valid, bool) & np.all(np.isfinite(orientation), axis=-1) & calibrated[None, :]
 
 
 def valid_orientations(readings: ImuReadings, calibration: ImuCalibration) -> np.ndarray:
-    """``(K, 13)`` where a sample is usable: valid, finite, and its sensor calibrated (a
-    sensor lost during the T-pose has a NaN calibration and is never usable)."""
+    """Where a reading is usable: valid, finite, and its sensor calibrated (a sensor lost
+    during the T-pose has a NaN calibration and is never usable).
+
+    Args:
+        readings: ``K`` samples of ``S`` sensors.
+        calibration: the T-pose calibration used.
+
+    Returns:
+        ``(K, S)`` bool.
+    """
     return usable_samples(readings.orientation, readings.valid, calibrated_sensors(calibration))
 
 
 def measured_bones(readings: ImuReadings, calibration: ImuCalibration | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. 10 bone -> world orientations ``(K, 13, 4)`` (:class:`BoneStream` over all the
-    frames: unusable samples hold the last usable one) and the usable mask ``(K, 13)``."""
+    """Eq. 10 bone -> world orientations of every IMU frame, causally held
+    (:class:`BoneStream` over all the frames: an unusable sample holds the last usable one).
+
+    Args:
+        readings: the 13 sensors' readings, ``K`` samples.
+        calibration: overrides ``readings.calibration`` (see :func:`usable_calibration`).
+
+    Returns:
+        ``(bones, usable)``: ``(K, 13, 4)`` wxyz bone -> world (Z-up) and the ``(K, 13)`` bool
+        usable mask.
+
+    Raises:
+        SynthcapError: no calibration, or not the 13 TotalCapture sensors.
+    """
     return BoneStream(usable_calibration(readings, calibration)).push(readings.orientation, readings.valid)
 
 
@@ -124,8 +189,16 @@ class BoneStream:
         self.held = np.full((len(self.calibrated), 4), np.nan)  # last usable sample per sensor (NaN: none yet)
 
     def push(self, orientation: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(K, S, 4)`` sensor -> IMU world samples and their ``(K, S)`` valid flags -> bone
-        -> world ``(K, S, 4)`` and the usable mask ``(K, S)`` (:func:`valid_orientations`)."""
+        """Push the next samples: sensor orientations -> Eq. 10 bone orientations.
+
+        Args:
+            orientation: ``(K, S, 4)`` wxyz sensor -> IMU world samples (K may be 0 or 1).
+            valid: ``(K, S)`` bool valid flags.
+
+        Returns:
+            ``(bones, usable)``: ``(K, S, 4)`` wxyz bone -> world (Z-up; held or at rest where
+            unusable) and the ``(K, S)`` usable mask (:func:`usable_samples`).
+        """
         usable = usable_samples(orientation, valid, self.calibrated)
         k, s = usable.shape
         last = np.maximum.accumulate(np.where(usable, np.arange(k)[:, None], -1), axis=0)
@@ -141,8 +214,15 @@ class BoneStream:
 
 
 def orientation_local_rotations(bones: np.ndarray) -> np.ndarray:
-    """Eq. 11 on the TC21 tree: ``(K, 13, 4)`` bones -> ``(K, 21, 4)`` local rotations with
-    the unmeasured joints at identity."""
+    """Eq. 11 on the TC21 tree: measured bone orientations -> TC21 local rotations, the spine and
+    neck chains spread evenly (:data:`SOLVED_CHAINS`), the other unmeasured joints at identity.
+
+    Args:
+        bones: ``(K, 13, 4)`` wxyz bone -> world, sensors in ``IMU_NAMES`` order.
+
+    Returns:
+        ``(K, 21, 4)`` wxyz local rotations (joint -> TC21 parent; the root's: root -> world).
+    """
     local = np.zeros((bones.shape[0], len(TC21), 4))
     local[..., 0] = 1.0
     local[:, SENSOR_JOINTS] = local_rotations(bones)
@@ -158,8 +238,16 @@ SOLVED_CHAINS = (SPINE, ("Neck", "Head"))
 
 
 def spread_chains(local: np.ndarray, chains: tuple[tuple[str, ...], ...] = (SPINE,)) -> np.ndarray:
-    """TC21 local rotations ``(..., 21, 4)`` with each chain's joints given the same rotation,
-    an even share (the same axis, 1/n of the angle) of the chain's total (their product)."""
+    """Give each chain's joints the same rotation, an even share (the same axis, 1/n of the
+    angle) of the chain's total (the product of its joints' rotations).
+
+    Args:
+        local: ``(..., 21, 4)`` wxyz TC21 local rotations.
+        chains: tuples of consecutive TC21 joint names, parent first.
+
+    Returns:
+        ``(..., 21, 4)`` float64 wxyz local rotations, canonical (w >= 0).
+    """
     out = np.array(local, dtype=np.float64)
     for chain in chains:
         idx = [TC21.index(n) for n in chain]
@@ -173,5 +261,17 @@ def spread_chains(local: np.ndarray, chains: tuple[tuple[str, ...], ...] = (SPIN
 def solve_orientation_only(
     readings: ImuReadings, body: Tc21Body, calibration: ImuCalibration | None = None
 ) -> SolvedPose:
-    """The "Solved IMU" pose of every IMU frame."""
+    """The orientation-only "Solved IMU" pose (Eq. 10-11 + FK) of every IMU frame.
+
+    Args:
+        readings: the 13 sensors' readings, ``K`` samples.
+        body: the performer's TC21 tree.
+        calibration: overrides ``readings.calibration``.
+
+    Returns:
+        The :class:`SolvedPose`, ``K`` frames, root at its rest position (compare root-relative).
+
+    Raises:
+        SynthcapError: no calibration, or not the 13 TotalCapture sensors.
+    """
     return solved_pose(body, orientation_local_rotations(measured_bones(readings, calibration)[0]))

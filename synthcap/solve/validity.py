@@ -81,8 +81,16 @@ PRIOR_DRIVERS[SENSOR_JOINTS, np.arange(len(IMU_NAMES))] = True
 
 
 def solve_trust(usable: np.ndarray, prior: bool) -> JointTrust:
-    """``(K, 13)`` usable samples -> the trust of the ``(K, 21)`` solved TC21 joints
-    (``prior``: whether the solve fills lost bones from a pose prior)."""
+    """The trust of solved TC21 joints from which IMU samples were usable (module docstring).
+
+    Args:
+        usable: ``(K, 13)`` bool usable samples, sensors in ``IMU_NAMES`` order.
+        prior: whether the solve fills lost bones from a pose prior (:data:`PRIOR_DRIVERS`
+            instead of :data:`SENSOR_DRIVERS`; confidence :data:`PRIOR_FILLED` instead of :data:`HELD`).
+
+    Returns:
+        The :class:`JointTrust`: ``valid`` ``(K, 21)`` bool and ``confidence`` ``(K, 21)`` float32.
+    """
     usable = np.asarray(usable, bool)
     drivers = PRIOR_DRIVERS if prior else SENSOR_DRIVERS
     lost = (~usable).astype(np.float32) @ drivers.T.astype(np.float32)  # (K, 21) driving sensors lost
@@ -111,7 +119,14 @@ class SolveTrust:
         self._usable = np.ones((0, len(IMU_NAMES)), bool)  # the last ``tail`` frames pushed
 
     def push(self, usable: np.ndarray) -> JointTrust:
-        """``(K, 13)`` usable samples of the next ``K`` frames -> their ``(K, 21)`` trust."""
+        """The trust of the next ``K`` frames, with the acceleration tail after a sensor is back.
+
+        Args:
+            usable: ``(K, 13)`` bool usable samples of the next ``K`` frames.
+
+        Returns:
+            The :class:`JointTrust` of those frames, ``(K, 21)``.
+        """
         usable = np.asarray(usable, bool)
         trust = solve_trust(usable, self.prior)
         if self.tail == 0:
@@ -130,9 +145,15 @@ class SolveTrust:
 
 
 def sensors_trust(valid: np.ndarray) -> JointTrust:
-    """The trust of ``(K, 21)`` joints estimated from raw sensor readings alone (an LSTM on
-    the 13 orientations): a joint is valid where its driving sensors' samples arrived
-    (``valid (K, 13)``: arrived and finite)."""
+    """The trust of joints estimated from raw sensor readings alone (an LSTM on the 13
+    orientations): a joint is valid where its driving sensors' samples arrived.
+
+    Args:
+        valid: ``(K, 13)`` bool, the sample arrived and is finite.
+
+    Returns:
+        The :class:`JointTrust`, ``(K, 21)`` (confidence :data:`HELD` where not valid).
+    """
     return solve_trust(valid, prior=False)
 
 
