@@ -55,12 +55,28 @@ REST_SMOOTH_S = 0.2  # the rest test of a take's start looks at moving means thi
 
 
 def imu_world_to_world(earth: EarthFieldConfig) -> np.ndarray:
-    """wxyz rotation R_iw from the NWU IMU world to the synthcap world (about Z by north's heading)."""
+    """The rotation R_iw from the NWU IMU world to the synthcap world (about Z by north's heading).
+
+    Args:
+        earth: the take's Earth field (``north_heading_deg``: magnetic north's heading in the
+            world, degrees about Z from +X).
+
+    Returns:
+        ``(4,)`` wxyz quaternion, IMU world -> world.
+    """
     return rotations.from_axis_angle(np.array([0.0, 0.0, np.radians(earth.north_heading_deg)]))
 
 
 def initial_orientation(acc: np.ndarray, mag: np.ndarray) -> np.ndarray:
-    """TRIAD orientation ``(S, 4)`` sensor -> NWU world from one accelerometer / magnetometer sample."""
+    """TRIAD orientation from one accelerometer / magnetometer sample per sensor.
+
+    Args:
+        acc: ``(S, 3)`` specific force, sensor frame (any scale: only its direction, up, is used).
+        mag: ``(S, 3)`` magnetic field, sensor frame (any unit).
+
+    Returns:
+        ``(S, 4)`` wxyz sensor -> NWU IMU world.
+    """
     up = acc / np.linalg.norm(acc, axis=-1, keepdims=True)
     west = np.cross(up, mag)
     west /= np.linalg.norm(west, axis=-1, keepdims=True)
@@ -87,7 +103,16 @@ class FilterState:
 
     @classmethod
     def at_rest(cls, acc: np.ndarray, gyro: np.ndarray, mag: np.ndarray) -> "FilterState":
-        """State from samples ``(W, S, 3)`` of sensors at rest: TRIAD of the means, mean gyro as bias."""
+        """The state from samples of sensors at rest: TRIAD of the means, the mean gyro as bias.
+
+        Args:
+            acc: ``(W, S, 3)`` specific force, m/s^2, sensor frame.
+            gyro: ``(W, S, 3)`` angular rate, rad/s, sensor frame (bias 0 when ``W`` is 1).
+            mag: ``(W, S, 3)`` magnetic field, sensor frame.
+
+        Returns:
+            The :class:`FilterState`, the low-passed force at (0, 0, g).
+        """
         q0 = initial_orientation(acc.mean(axis=0), mag.mean(axis=0))
         bias = gyro.mean(axis=0) if acc.shape[0] > 1 else np.zeros(acc.shape[1:])
         s = acc.shape[1]
@@ -146,9 +171,19 @@ def run_ahrs(
 
 
 def resting_prefix(acc: np.ndarray, gyro: np.ndarray, cfg: AhrsConfig, fps: float) -> int:
-    """Number of leading samples at which every sensor is at rest (``cfg.rest_*``
-    thresholds on ``REST_SMOOTH_S`` moving means, so sample noise and a jittery reference do
-    not end the rest; the gyro is taken about its mean over them, its bias not known yet)."""
+    """The number of leading samples at which every sensor is at rest (``cfg.rest_acc`` /
+    ``cfg.rest_gyro`` on ``REST_SMOOTH_S`` moving means, so sample noise and a jittery reference
+    do not end the rest; the gyro is taken about its mean over them, its bias not known yet).
+
+    Args:
+        acc: ``(K, S, 3)`` specific force, m/s^2, sensor frame.
+        gyro: ``(K, S, 3)`` angular rate, rad/s, sensor frame.
+        cfg: the rest thresholds.
+        fps: sample rate, Hz.
+
+    Returns:
+        The count, 0 to ``K``.
+    """
     width = max(1, int(round(REST_SMOOTH_S * fps)))
     acc_s = uniform_filter1d(acc, width, axis=0, mode="nearest")
     gyro_s = uniform_filter1d(gyro, width, axis=0, mode="nearest")

@@ -13,9 +13,17 @@ from synthcap.imu.noise import ALLAN_FLOOR
 
 
 def allan_deviation(samples: np.ndarray, fs: float, taus: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Overlapping Allan deviation of a rate signal ``samples (N, ...)`` sampled at ``fs`` Hz.
+    """Overlapping Allan deviation of a rate signal (gyro rad/s, accelerometer m/s^2, ...).
 
-    Returns ``(taus (M,), adev (M, ...))``; default taus are log-spaced from 1/fs to N/(10 fs).
+    Args:
+        samples: ``(N, ...)`` samples, time on axis 0, in the signal's units.
+        fs: sample rate, Hz.
+        taus: wanted averaging times, s (rounded to whole samples, deduplicated, kept below
+            N / (2 fs)); None: about 60 log-spaced from 1/fs to N/(10 fs).
+
+    Returns:
+        ``(taus, adev)``: ``(M,)`` averaging times, s, and ``(M, ...)`` Allan deviations in the
+        signal's units.
     """
     y = np.asarray(samples, dtype=np.float64)
     n = y.shape[0]
@@ -40,15 +48,35 @@ def _line_at(taus: np.ndarray, adev: np.ndarray, slope: float, tau_at: float, wi
 
 
 def read_random_walk(taus: np.ndarray, adev: np.ndarray, max_tau: float) -> float:
-    """Noise density N (units/sqrt(Hz)) from the -1/2 slope region (tau <= ``max_tau``)."""
+    """Noise density N (units/sqrt(Hz)) from the -1/2 slope region.
+
+    Args:
+        taus: ``(M,)`` averaging times, s (from :func:`allan_deviation`).
+        adev: ``(M,)`` Allan deviation of one axis.
+        max_tau: the last tau (s) of the white-noise region fitted.
+
+    Returns:
+        The -1/2 slope line's value at tau = 1 s.
+    """
     return _line_at(taus, adev, -0.5, 1.0, taus <= max_tau)
 
 
 def read_bias_instability(taus: np.ndarray, adev: np.ndarray) -> float:
-    """Bias instability B (units) = minimum of the Allan deviation / 0.664."""
+    """Bias instability B (units) = the minimum of the Allan deviation ``adev`` ``(M,)`` / 0.664
+    (``taus`` is not used; kept for the common signature).
+    """
     return float(np.min(adev) / ALLAN_FLOOR)
 
 
 def read_rate_random_walk(taus: np.ndarray, adev: np.ndarray, min_tau: float) -> float:
-    """Rate random walk K (units/s/sqrt(Hz)) from the +1/2 slope region (tau >= ``min_tau``)."""
+    """Rate random walk K (units/s/sqrt(Hz)) from the +1/2 slope region.
+
+    Args:
+        taus: ``(M,)`` averaging times, s (from :func:`allan_deviation`).
+        adev: ``(M,)`` Allan deviation of one axis.
+        min_tau: the first tau (s) of the random-walk region fitted.
+
+    Returns:
+        The +1/2 slope line's value at tau = 3 s.
+    """
     return _line_at(taus, adev, 0.5, 3.0, taus >= min_tau)

@@ -46,6 +46,7 @@ class BroadTrial:
 
     @property
     def num_samples(self) -> int:
+        """The number ``N`` of samples."""
         return int(self.gyro.shape[0])
 
     def rest_slices(self, margin_s: float = 2.0) -> tuple[slice, slice]:
@@ -69,8 +70,20 @@ def trial_paths(root: str | Path) -> list[Path]:
 
 
 def load_trial(path: str | Path) -> BroadTrial:
-    """Read one trial file; a missing field, a wrong shape or no movement phase raises
-    :class:`InputFormatError` naming the file and the field."""
+    """Read one BROAD trial file.
+
+    Args:
+        path: a trial ``NN_<name>.hdf5``.
+
+    Returns:
+        The :class:`BroadTrial` (arrays float64 as in the module docstring, ``movement`` bool,
+        ``name`` the file's stem).
+
+    Raises:
+        InputFormatError: the file is not readable HDF5, or a dataset or the ``sampling_rate``
+            attribute is missing, has the wrong shape or length, the IMU data hold NaN / inf,
+            or ``movement`` marks no sample; the message names the file and the field.
+    """
     path = Path(path)
     check_global_heaps(path)
     try:
@@ -103,9 +116,16 @@ def load_trial(path: str | Path) -> BroadTrial:
 
 
 def broad_errors(estimate: np.ndarray, truth: np.ndarray, movement: np.ndarray) -> dict[str, float]:
-    """The publication's RMSE (degrees) of ``estimate (N, 4)`` against ``truth (N, 4)`` (both
-    wxyz sensor -> the same world) over the ``movement`` samples whose truth is finite:
-    keys ``total``, ``heading``, ``inclination``."""
+    """The publication's RMSE of an orientation estimate against the optical truth.
+
+    Args:
+        estimate: ``(N, 4)`` wxyz sensor -> world.
+        truth: ``(N, 4)`` wxyz sensor -> the same world (NaN where lost: left out).
+        movement: ``(N,)`` bool, the samples scored.
+
+    Returns:
+        ``{"total", "heading", "inclination"}`` RMSE, degrees (module docstring).
+    """
     e = rotations.normalize(rotations.multiply(estimate, rotations.conjugate(truth)))
     keep = movement & np.isfinite(e).all(axis=-1)
     w, z = np.abs(e[keep, 0]), e[keep, 3]
@@ -118,8 +138,17 @@ def broad_errors(estimate: np.ndarray, truth: np.ndarray, movement: np.ndarray) 
 
 
 def fill_gaps(values: np.ndarray) -> np.ndarray:
-    """Linear interpolation of ``values (N, D)`` over NaN rows; leading / trailing NaN rows
-    hold the nearest finite row. Raises if no row is finite."""
+    """Linear interpolation over NaN rows; leading / trailing NaN rows hold the nearest finite row.
+
+    Args:
+        values: ``(N, D)``.
+
+    Returns:
+        ``(N, D)`` float64 with every row finite.
+
+    Raises:
+        InputFormatError: no row is finite.
+    """
     ok = np.isfinite(values).all(axis=-1)
     if not ok.any():
         raise InputFormatError("the optical data hold no finite sample")
@@ -129,10 +158,21 @@ def fill_gaps(values: np.ndarray) -> np.ndarray:
 
 def optical_trajectory(trial: BroadTrial, cutoff_hz: float) -> SiteTrajectory:
     """The trial's optical motion as a one-sensor :class:`SiteTrajectory` (ENU world = the
-    simulator's Z-up world), gaps filled and low-passed (zero-phase 4th-order Butterworth at
-    ``cutoff_hz``): the optical noise would otherwise dominate the derivatives that give the
-    ideal gyro and accelerometer readings (0.1 mm of noise at 286 Hz is ~8 m/s^2 twice
-    differentiated)."""
+    simulator's Z-up world), gaps filled and low-passed: the optical noise would otherwise
+    dominate the derivatives that give the ideal gyro and accelerometer readings (0.1 mm of
+    noise at 286 Hz is ~8 m/s^2 twice differentiated).
+
+    Args:
+        trial: the BROAD trial.
+        cutoff_hz: cut-off of the zero-phase 4th-order Butterworth low-pass, Hz (below fs / 2).
+
+    Returns:
+        The trajectory: ``times`` ``(N,)`` s from the trial's start, ``positions`` ``(N, 1, 3)``
+        m and ``orientations`` ``(N, 1, 4)`` wxyz sensor -> ENU world.
+
+    Raises:
+        InputFormatError: the optical data hold no finite sample.
+    """
     q = np.array(trial.quat)
     ok = np.isfinite(q).all(axis=-1)
     flips = np.cumsum(np.r_[False, np.sum(q[ok][1:] * q[ok][:-1], axis=-1) < 0]) % 2

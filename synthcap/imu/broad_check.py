@@ -36,9 +36,21 @@ class FilterRun:
 
 def run_filter(name: str, gyro: np.ndarray, acc: np.ndarray, mag: np.ndarray, fs: float, field_norm: float,
                dip_deg: float, ahrs_cfg: AhrsConfig) -> tuple[np.ndarray, float]:
-    """Orientation ``(N, 4)`` sensor -> ENU of filter ``name`` on one sensor's readings
-    (gyro rad/s, acc m/s^2, mag in units whose Earth norm is ``field_norm``), and its
-    speed in samples/s."""
+    """One orientation filter over one sensor's readings, timed.
+
+    Args:
+        name: ``"ours"`` (:func:`~synthcap.imu.ahrs.run_ahrs`), ``"vqf"`` or ``"imufusion"``.
+        gyro: ``(N, 3)`` angular rate, rad/s, sensor frame.
+        acc: ``(N, 3)`` specific force, m/s^2, sensor frame.
+        mag: ``(N, 3)`` magnetic field, sensor frame, in units whose Earth norm is ``field_norm``.
+        fs: sample rate, Hz.
+        field_norm: the Earth field's norm in ``mag``'s units (uT for BROAD, 1 for simulated a.u.).
+        dip_deg: the Earth field's inclination, degrees (``"ours"`` only).
+        ahrs_cfg: our filter's gains (``"ours"`` only).
+
+    Returns:
+        ``(q, speed)``: ``(N, 4)`` wxyz sensor -> ENU world, and samples per second of wall time.
+    """
     start = time.perf_counter()
     if name == "ours":
         inc = rotations.from_axis_angle(gyro / fs)[:, None]
@@ -50,7 +62,16 @@ def run_filter(name: str, gyro: np.ndarray, acc: np.ndarray, mag: np.ndarray, fs
 
 
 def real_runs(trial: BroadTrial, ahrs_cfg: AhrsConfig, names: tuple[str, ...] = FILTER_NAMES) -> dict[str, FilterRun]:
-    """Each filter on the trial's real readings against its optical truth."""
+    """Each filter on the trial's real readings against its optical truth.
+
+    Args:
+        trial: the BROAD trial.
+        ahrs_cfg: our filter's gains.
+        names: the filters (:data:`FILTER_NAMES`).
+
+    Returns:
+        ``{name: FilterRun}`` (errors in degrees over the movement samples).
+    """
     earth = rest_field(trial)
     runs = {}
     for name in names:
@@ -60,9 +81,17 @@ def real_runs(trial: BroadTrial, ahrs_cfg: AhrsConfig, names: tuple[str, ...] = 
 
 
 def simulated_readings(trial: BroadTrial, seed: int = 0, preset: ImuConfig | None = None):
-    """The sensor model's readings for the trial's optical motion (``preset``: default the
-    one measured on the trial; its filter is not run here) and that motion's orientations
-    ``(N, 4)`` sensor -> ENU: ``(SensorOutputs, truth)``."""
+    """The sensor model's readings for the trial's optical motion (its filter is not run here).
+
+    Args:
+        trial: the BROAD trial.
+        seed: the noise streams' seed.
+        preset: the sensor model; None: the one measured on the trial (:func:`fitted_preset`).
+
+    Returns:
+        ``(outputs, truth)``: the one-sensor :class:`SensorOutputs` at the trial's samples
+        (magnetometer in a.u.) and the motion's ``(N, 4)`` wxyz sensor -> ENU orientations.
+    """
     cfg = resolve_config(replace(preset or fitted_preset(trial), orientation=OrientationConfig(mode="true")))
     traj = optical_trajectory(trial, OPTICAL_CUTOFF_HZ)
     out = simulate_sites(traj, cfg, traj.times, random_streams(seed))
@@ -73,7 +102,18 @@ def simulated_runs(trial: BroadTrial, ahrs_cfg: AhrsConfig, seed: int = 0, names
                    preset: ImuConfig | None = None) -> dict[str, FilterRun]:
     """Each filter on the simulated readings of the trial (:func:`simulated_readings`), fed
     as the real readings are (rates, not the simulator's strapdown increments), against the
-    motion the readings were made from."""
+    motion the readings were made from.
+
+    Args:
+        trial: the BROAD trial.
+        ahrs_cfg: our filter's gains.
+        seed: the noise streams' seed.
+        names: the filters (:data:`FILTER_NAMES`).
+        preset: the sensor model; None: the one measured on the trial.
+
+    Returns:
+        ``{name: FilterRun}`` (errors in degrees over the movement samples).
+    """
     cfg = preset or fitted_preset(trial)
     out, truth = simulated_readings(trial, seed, cfg)
     runs = {}

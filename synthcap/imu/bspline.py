@@ -86,6 +86,6 @@ class RotationBSpline:
 
 
 def smoothstep(x: np.ndarray) -> np.ndarray:
-    """0 below 0, 1 above 1, ``3x^2 - 2x^3`` between: a C1 ramp."""
+    """A C1 ramp of ``x`` (any shape): 0 below 0, 1 above 1, ``3x^2 - 2x^3`` between."""
     x = np.clip(x, 0.0, 1.0)
     return x * x * (3.0 - 2.0 * x)

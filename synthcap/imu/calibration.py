@@ -32,9 +32,14 @@ IMU_PARENTS: dict[str, str | None] = {
 
 
 def mean_rotation(q: np.ndarray) -> np.ndarray:
-    """Chordal mean ``(S, 4)`` of wxyz quaternions ``(W, S, 4)`` over the first axis.
+    """Chordal mean over the first axis of wxyz quaternions; NaN samples (dropouts) are ignored.
 
-    NaN samples (dropouts) are ignored; a sensor without any valid sample gets NaN."""
+    Args:
+        q: ``(W, S, 4)`` wxyz, any sign.
+
+    Returns:
+        ``(S, 4)`` unit wxyz; NaN for a sensor without any finite sample.
+    """
     q = np.asarray(q, dtype=np.float64)
     finite = np.all(np.isfinite(q), axis=-1)
     ref = q[np.argmax(finite, axis=0), np.arange(q.shape[1])]
@@ -53,14 +58,26 @@ TPOSE_GROUPS: dict[str, tuple[str, ...]] = {
 
 
 def draw_pose_error(skeleton: Skeleton, config: TposeErrorConfig, rng: np.random.Generator) -> np.ndarray:
-    """A performer's deviation from the ideal T-pose: ``(J, 4)`` wxyz, per rig joint, the
-    error of its world orientation in its own frame (:func:`synthcap.motion.tpose.tpose_pose`).
+    """A performer's deviation from the ideal T-pose, per rig joint, the error of its world
+    orientation in its own frame (:func:`synthcap.motion.tpose.tpose_pose`).
 
     Each joint of a group (``TPOSE_GROUPS``, through the rig's name table) gets a rotation
     vector with independent normal components of sd ``getattr(config, group)`` degrees (so
     its angle has RMS sqrt(3) sd); the other joints, and TC21 joints the rig leaves out, hold
     the ideal pose. Three normals are drawn per listed joint whatever the sd, so one group's
-    setting does not change another's draw."""
+    setting does not change another's draw.
+
+    Args:
+        skeleton: the performer's rig (``J`` joints).
+        config: the per-group sd, degrees.
+        rng: the draw's stream (3 normals per TC21 joint of ``TPOSE_GROUPS``).
+
+    Returns:
+        ``(J, 4)`` wxyz.
+
+    Raises:
+        NameTableError: the rig has no name table.
+    """
     table = find_name_table(skeleton.names)
     error = np.tile([1.0, 0.0, 0.0, 0.0], (skeleton.num_joints, 1))
     for group, joints in TPOSE_GROUPS.items():
@@ -74,8 +91,9 @@ def draw_pose_error(skeleton: Skeleton, config: TposeErrorConfig, rng: np.random
 
 
 def heading_error(sd_deg: float, rng: np.random.Generator) -> np.ndarray:
-    """A rotation about world Z ``(4,)`` wxyz by a normal angle of sd ``sd_deg`` degrees (one
-    draw whatever the sd): how far off a calibration estimates the IMU world's heading."""
+    """How far off a calibration estimates the IMU world's heading: a rotation about world Z by
+    a normal angle of sd ``sd_deg`` degrees (one draw from ``rng`` whatever the sd); ``(4,)`` wxyz.
+    """
     angle = np.radians(sd_deg) * rng.standard_normal()
     return rotations.from_axis_angle(np.array([0.0, 0.0, angle]))
 
@@ -103,13 +121,29 @@ def calibrate_tpose(
 
 
 def bone_orientations(orientation: np.ndarray, calibration: ImuCalibration) -> np.ndarray:
-    """Eq. 10: bone -> world ``(K, S, 4)`` from measured sensor -> IMU world ``(K, S, 4)``."""
+    """Eq. 10: bone -> world orientations from measured sensor orientations, R_iw R_m R_ib^-1.
+
+    Args:
+        orientation: ``(K, S, 4)`` wxyz measured sensor -> IMU world.
+        calibration: ``ref`` R_iw and ``bone`` R_ib, ``(S, 4)`` each.
+
+    Returns:
+        ``(K, S, 4)`` wxyz bone -> world (Z-up).
+    """
     return rotations.multiply(rotations.multiply(calibration.ref, orientation), rotations.conjugate(calibration.bone))
 
 
 def local_rotations(bones: np.ndarray, names: tuple[str, ...] = IMU_NAMES) -> np.ndarray:
-    """Eq. 11: each bone's rotation relative to its IMU parent bone, ``(K, S, 4)``
-    (the pelvis, the root, keeps its world orientation)."""
+    """Eq. 11: each bone's rotation relative to its IMU parent bone (:data:`IMU_PARENTS`; the
+    pelvis, the root, keeps its world orientation).
+
+    Args:
+        bones: ``(K, S, 4)`` wxyz bone -> world.
+        names: the sensor of each of the ``S`` columns (every IMU parent among them).
+
+    Returns:
+        ``(K, S, 4)`` float64 wxyz bone -> IMU parent bone.
+    """
     out = np.array(bones, dtype=np.float64)
     for i, name in enumerate(names):
         parent = IMU_PARENTS[name]
@@ -199,16 +233,34 @@ def calibrate_from_motion(orientation: np.ndarray, bones: np.ndarray, lags: tupl
 
 
 def calibration_residuals(orientation: np.ndarray, bones: np.ndarray, calibration: ImuCalibration) -> np.ndarray:
-    """``(K, S)`` angle (degrees) between the calibrated sensor bone R_iw B_t R_ib^-1 (Eq. 10) and
-    the known bone A_t; NaN where either is not finite."""
+    """The angle between the calibrated sensor bone R_iw B_t R_ib^-1 (Eq. 10) and the known bone A_t.
+
+    Args:
+        orientation: ``(K, S, 4)`` wxyz measured sensor -> IMU world (B_t).
+        bones: ``(K, S, 4)`` wxyz known bone -> world (A_t).
+        calibration: the calibration tested.
+
+    Returns:
+        ``(K, S)`` degrees; NaN where either orientation is not finite.
+    """
     return np.degrees(rotations.angle_between(bone_orientations(orientation, calibration), bones))
 
 
 def find_calibration_window(orientation: np.ndarray, bones: np.ndarray, start: int, frames: int,
                             names: tuple[str, ...] = IMU_NAMES) -> tuple[int, int] | None:
-    """The first window ``(start, frames)`` that :func:`calibrate_from_motion` accepts: the
-    given start with 2, 4, 8 ... times the frames, then later starts (steps of ``frames``) with
-    the given length; None when no window of the take will do."""
+    """The first window that :func:`calibrate_from_motion` accepts: the given start with 2, 4,
+    8 ... times ``frames``, then later starts (steps of ``frames``) with ``frames`` frames.
+
+    Args:
+        orientation: ``(K, S, 4)`` wxyz measured sensor -> IMU world of the take.
+        bones: ``(K, S, 4)`` wxyz bone -> world of the same frames.
+        start: the first frame tried.
+        frames: the window length tried first (doubled, then slid).
+        names: the sensor of each column (for error messages).
+
+    Returns:
+        ``(start, frames)`` of the window (clipped to the take), or None when no window will do.
+    """
 
     total = len(orientation)
     candidates = [(start, frames * 2**k) for k in range(1, 12) if start + frames * 2 ** (k - 1) < total]

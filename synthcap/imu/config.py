@@ -26,6 +26,7 @@ class SamplingConfig:
 
     @property
     def oversampling(self) -> int:
+        """Internal samples per output sample, ``internal_rate_hz / output_fps`` rounded."""
         return int(round(self.internal_rate_hz / self.output_fps))
 
 
@@ -331,6 +332,7 @@ class TposeErrorConfig:
 
     @property
     def any(self) -> bool:
+        """Whether any group's sd is above 0 (the performer's T-pose is perturbed at all)."""
         return any(getattr(self, f) > 0 for f in self.__dataclass_fields__)
 
 

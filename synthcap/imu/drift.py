@@ -16,7 +16,18 @@ from synthcap.imu.noise import gauss_markov
 
 
 def drifted_orientation(true: np.ndarray, fps: float, cfg: DriftConfig, rng: np.random.Generator) -> np.ndarray:
-    """Drifted orientations ``(K, S, 4)`` from true sensor-to-world ``true (K, S, 4)``."""
+    """Drifted orientations (module docstring): a heading drift and walk about world Z and a
+    Gauss-Markov tilt, applied on the world side of the true orientation.
+
+    Args:
+        true: ``(K, S, 4)`` wxyz true sensor -> world.
+        fps: sample rate, Hz.
+        cfg: the drift rates (deg/min, deg/sqrt(min)) and the tilt's sd (deg) and correlation time (s).
+        rng: the draws (one sign per sensor, ``K x S`` walk steps, then the tilt).
+
+    Returns:
+        ``(K, S, 4)`` wxyz drifted sensor -> world.
+    """
     k, s = true.shape[:2]
     t = np.arange(k)[:, None] / fps
     sign = rng.choice([-1.0, 1.0], size=s)

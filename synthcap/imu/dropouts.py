@@ -12,7 +12,18 @@ from synthcap.imu.config import DropoutConfig
 
 
 def validity_mask(n_frames: int, n_sensors: int, fps: float, cfg: DropoutConfig, rng: np.random.Generator) -> np.ndarray:
-    """``(K, S)`` bool, true where the sample arrived."""
+    """Which samples arrived: Poisson bursts of exponential length per sensor, and whole sensors lost.
+
+    Args:
+        n_frames: ``K``, the number of output samples.
+        n_sensors: ``S``.
+        fps: output rate, Hz.
+        cfg: burst rate (per minute), mean burst length (s) and the whole-take loss probability.
+        rng: the draws (sensor by sensor, then the losses).
+
+    Returns:
+        ``(K, S)`` bool, True where the sample arrived.
+    """
     valid = np.ones((n_frames, n_sensors), dtype=bool)
     duration = n_frames / fps
     for s in range(n_sensors):
@@ -27,7 +38,7 @@ def validity_mask(n_frames: int, n_sensors: int, fps: float, cfg: DropoutConfig,
 
 
 def apply_mask(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """Copy of ``values (K, S, ...)`` with NaN where ``valid (K, S)`` is false."""
+    """A float64 copy of ``values`` ``(K, S, ...)`` with NaN where ``valid`` ``(K, S)`` is False."""
     out = np.array(values, dtype=np.float64)
     out[~valid] = np.nan
     return out
