@@ -77,7 +77,14 @@ def _fmt(values: np.ndarray) -> str:
 
 
 def write_sensors(path: str | Path, data: SensorFile) -> None:
-    """Write ``data`` as ``*_Xsens.sensors`` (no gyro) or ``*_Xsens_AuxFields.sensors``."""
+    """Write ``data`` as ``*_Xsens.sensors`` (no gyro: 7 values a sensor) or
+    ``*_Xsens_AuxFields.sensors`` (13 values), ``%.9g``, frames numbered from 1.
+
+    Args:
+        path: the file written.
+        data: orientation wxyz sensor -> IMU world, acceleration m/s^2 (and gyro rad/s,
+            magnetometer a.u.), sensor frame, ``(K, S, ...)``.
+    """
     parts = [data.orientation, data.acceleration]
     if data.gyro is not None:
         parts += [data.gyro, data.magnetometer]
@@ -99,9 +106,23 @@ def _sensor_lines(path: Path) -> tuple[list[str], list[int]]:
 def read_sensors(path: str | Path, names: tuple[str, ...] = IMU_NAMES) -> SensorFile:
     """Read a ``.sensors`` file; the value count (7 or 13) is taken from its first sensor line.
 
-    Tolerates CRLF, trailing TABs / spaces and blank lines; any other deviation raises
-    :class:`SensorFormatError` with the file's own line number: where it shows (lost rows:
-    the line after the gap, where a frame number or sensor line is not the expected one)."""
+    Tolerates CRLF, trailing TABs / spaces and blank lines; any other deviation raises.
+
+    Args:
+        path: a ``*_Xsens.sensors`` or ``*_Xsens_AuxFields.sensors`` file.
+        names: the expected sensors, the order of the returned arrays (lines are matched by name).
+
+    Returns:
+        The :class:`SensorFile`: ``orientation`` ``(K, S, 4)`` wxyz sensor -> IMU world,
+        ``acceleration`` ``(K, S, 3)`` m/s^2 sensor frame (with gravity), ``gyro`` /
+        ``magnetometer`` ``(K, S, 3)`` for AuxFields files (else None); float64, as written
+        (NaN / inf kept).
+
+    Raises:
+        SensorFormatError: with the file's own line number where the deviation shows (lost
+            rows: the line after the gap): bad header, sensor count, value count, unknown or
+            repeated sensor, non-numbers, missing or extra frames, more than :data:`MAX_FRAMES`.
+    """
     path = Path(path)
     lines, numbers = _sensor_lines(path)
     if not lines:
@@ -201,7 +222,21 @@ def _sensor_row(line: str, index: dict[str, int], seen: set[str], n_values: int,
 
 
 def find_sensor_file(folder: str | Path, subject: str, sequence: str, aux: bool) -> Path:
-    """``s1_acting1_Xsens.sensors`` or the AuxFields file, trying both capitalisations."""
+    """Find a take's IMU file, trying both capitalisations (``s1_acting1_Xsens.sensors``,
+    ``S1_Acting1_...``, or the sequence without the subject).
+
+    Args:
+        folder: where to look.
+        subject: e.g. ``"s1"``.
+        sequence: e.g. ``"acting1"``.
+        aux: the ``_Xsens_AuxFields.sensors`` file instead of ``_Xsens.sensors``.
+
+    Returns:
+        The existing path.
+
+    Raises:
+        SensorFormatError: none of the names exists (the message lists those tried).
+    """
     folder = Path(folder)
     suffix = "_Xsens_AuxFields.sensors" if aux else "_Xsens.sensors"
     tried = []
@@ -218,7 +253,14 @@ def find_sensor_file(folder: str | Path, subject: str, sequence: str, aux: bool)
 def write_calibration(ref_path: str | Path, bone_path: str | Path, calib: ImuCalibration, names: tuple[str, ...] = IMU_NAMES) -> None:
     """Write ``*_calib_imu_ref.txt`` and ``*_calib_imu_bone.txt`` (xyzw, Y-up Vicon world):
     ``C^-1 q`` of synthcap's Z-up ``calib.ref`` (R_iw) and ``calib.bone`` (R_ib), whose bone
-    frames must be the Vicon ones for the files to mean what the dataset's do."""
+    frames must be the Vicon ones for the files to mean what the dataset's do.
+
+    Args:
+        ref_path: the reference file written.
+        bone_path: the bone file written.
+        calib: ``(S, 4)`` wxyz ``ref`` and ``bone``, Z-up world.
+        names: the sensor of each row.
+    """
     to_file = rotations.conjugate(rotations.Q_Y_UP_TO_Z_UP)
     for path, quats in ((ref_path, calib.ref), (bone_path, calib.bone)):
         xyzw = rotations.wxyz_to_xyzw(rotations.multiply(to_file, quats))
@@ -227,7 +269,20 @@ def write_calibration(ref_path: str | Path, bone_path: str | Path, calib: ImuCal
 
 
 def read_calibration_file(path: str | Path, names: tuple[str, ...] = IMU_NAMES) -> np.ndarray:
-    """One calibration file -> ``(S, 4)`` wxyz in ``names`` order, as on disk (Y-up world)."""
+    """One calibration file as on disk (Y-up Vicon world, not converted).
+
+    Args:
+        path: a ``*_calib_imu_ref.txt`` or ``*_calib_imu_bone.txt``.
+        names: the sensors expected, the order of the rows returned.
+
+    Returns:
+        ``(S, 4)`` unit wxyz (the file's xyzw reordered and normalised).
+
+    Raises:
+        CalibrationFormatError: with the line: bad count line, unknown or repeated sensor,
+            not 4 numbers, a quaternion not finite or off unit norm by more than
+            :data:`CALIBRATION_NORM_TOLERANCE`, sensors missing.
+    """
     path = Path(path)
     lines = read_text(path, CalibrationFormatError, "IMU calibration file").splitlines()
     if not lines or lines[0].strip() != str(len(names)):
@@ -265,9 +320,21 @@ def _calibration_quaternion(fields: list[str], path: Path, line: int) -> np.ndar
 
 
 def read_calibration(ref_path: str | Path, bone_path: str | Path, names: tuple[str, ...] = IMU_NAMES) -> ImuCalibration:
-    """Read the ref / bone calibration pair into synthcap's Z-up world (see the module notes):
+    """Read the ref / bone calibration pair into synthcap's Z-up world (module docstring):
     ``ref = C q_ref``, ``bone = C q_bone`` (wxyz), so that Eq. 10 (``bone_orientations``) gives
-    the Vicon bone frames as the ground-truth reader carries them, C R(q_ref) R_m R(q_bone)^T C^-1."""
+    the Vicon bone frames as the ground-truth reader carries them, C R(q_ref) R_m R(q_bone)^T C^-1.
+
+    Args:
+        ref_path: the ``*_calib_imu_ref.txt`` file.
+        bone_path: the ``*_calib_imu_bone.txt`` file.
+        names: the sensors, the row order of the result.
+
+    Returns:
+        The :class:`ImuCalibration`, ``(S, 4)`` wxyz each.
+
+    Raises:
+        CalibrationFormatError: either file is malformed (:func:`read_calibration_file`).
+    """
     c = rotations.Q_Y_UP_TO_Z_UP
     ref, bone = read_calibration_file(ref_path, names), read_calibration_file(bone_path, names)
     return ImuCalibration(rotations.multiply(c, ref), rotations.multiply(c, bone))
@@ -275,7 +342,16 @@ def read_calibration(ref_path: str | Path, bone_path: str | Path, names: tuple[s
 
 def write_take(readings: ImuReadings, folder: str | Path, stem: str) -> dict[str, Path]:
     """Write a simulated take as TotalCapture files ``<stem>_Xsens.sensors``,
-    ``<stem>_Xsens_AuxFields.sensors`` and (if calibrated) the two calibration files."""
+    ``<stem>_Xsens_AuxFields.sensors`` and (if calibrated) the two calibration files.
+
+    Args:
+        readings: the simulated readings (wxyz, m/s^2, rad/s, a.u.; calibration Z-up).
+        folder: the output folder (created).
+        stem: the file-name stem, e.g. ``"s1_synthetic1"``.
+
+    Returns:
+        The paths written, keys ``"sensors"``, ``"aux"`` and, if calibrated, ``"ref"``, ``"bone"``.
+    """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     paths = {"sensors": folder / f"{stem}_Xsens.sensors", "aux": folder / f"{stem}_Xsens_AuxFields.sensors"}

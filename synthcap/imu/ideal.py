@@ -65,8 +65,16 @@ class IdealSamples:
 
 
 def segment_poses(motion: Motion, placement: SensorPlacement) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Times ``(T,)`` (frame k at k / fps), world positions ``(T, S, 3)`` and orientations
-    ``(T, S, 4)`` of the segments carrying the sensors (numpy FK)."""
+    """The world poses of the segments carrying the sensors, at the motion's frames (numpy FK).
+
+    Args:
+        motion: the performer's motion, ``T`` frames at ``motion.fps`` Hz.
+        placement: which joint's segment carries each of the ``S`` sensors.
+
+    Returns:
+        ``(times, positions, orientations)``: ``(T,)`` s (frame k at k / fps), ``(T, S, 3)``
+        metres and ``(T, S, 4)`` wxyz segment -> world.
+    """
     pos, ori = motion.global_transforms()
     times = np.arange(motion.num_frames) / motion.fps
     return times, pos[:, placement.segments], ori[:, placement.segments]
@@ -77,8 +85,15 @@ def site_trajectory(
 ) -> SiteTrajectory:
     """World poses of the sites: segment pose composed with the mounting.
 
-    ``mount`` (wxyz sensor-to-segment) and ``offsets`` (metres, segment frame) are
-    ``(S, ...)`` for a fixed mounting or ``(T, S, ...)`` per frame (soft tissue, slips).
+    Args:
+        times: ``(T,)`` seconds.
+        seg_positions: ``(T, S, 3)`` segment origins, metres, world frame.
+        seg_orientations: ``(T, S, 4)`` wxyz segment -> world.
+        mount: wxyz sensor -> segment, ``(S, 4)`` fixed or ``(T, S, 4)`` per frame (soft tissue, slips).
+        offsets: site positions, metres, segment frame, ``(S, 3)`` or ``(T, S, 3)``.
+
+    Returns:
+        The :class:`SiteTrajectory` (world Z-up).
     """
     return SiteTrajectory(
         times,
@@ -99,17 +114,36 @@ class SiteSplines:
         self.rotations = RotationBSpline(float(traj.times[0]), dt, traj.orientations)
 
     def orientations(self, times: np.ndarray) -> np.ndarray:
-        """``(N, S, 4)`` wxyz sensor -> world."""
+        """``(N, S, 4)`` wxyz sensor -> world at ``times`` ``(N,)`` seconds."""
         return self.rotations(times)[0]
 
     def field(self, times: np.ndarray, earth: EarthFieldConfig, dipoles: tuple[Dipole, ...] = (),
               gradient: FieldGradientConfig | None = None) -> np.ndarray:
-        """Magnetic field at the sites ``(N, S, 3)``, a.u., sensor frame."""
+        """The magnetic field the sensors read.
+
+        Args:
+            times: ``(N,)`` sample times, seconds.
+            earth: the Earth field (a.u.: its magnitude is 1).
+            dipoles: ferromagnetic objects in the volume.
+            gradient: a non-uniform room field; None: uniform.
+
+        Returns:
+            ``(N, S, 3)`` a.u., sensor frame.
+        """
         world = field_at(self.positions(times), dipoles, earth, gradient)
         return rotations.rotate(rotations.conjugate(self.orientations(times)), world)
 
     def sample(self, times: np.ndarray, earth: EarthFieldConfig, dipoles: tuple[Dipole, ...] = ()) -> IdealSamples:
-        """Ideal readings at ``times (N,)``."""
+        """Ideal readings (exact specific force, angular rate and field, no sensor errors).
+
+        Args:
+            times: ``(N,)`` sample times, seconds (clamped to the trajectory).
+            earth: the Earth field.
+            dipoles: ferromagnetic objects in the volume (no room gradient here).
+
+        Returns:
+            The :class:`IdealSamples` at ``times``.
+        """
         positions = self.positions(times)
         acc_world = self.positions(times, 2)
         quats, rate_body = self.rotations(times)

@@ -18,19 +18,33 @@ MIN_DISTANCE_M = 0.05  # a sensor never sits inside the object: clamp r to avoid
 
 
 def magnetic_north(config: EarthFieldConfig) -> np.ndarray:
-    """Unit horizontal vector of magnetic north in the world frame."""
+    """``(3,)`` unit horizontal vector of magnetic north in the world frame (``config.north_heading_deg``
+    about Z from +X).
+    """
     psi = np.radians(config.north_heading_deg)
     return np.array([np.cos(psi), np.sin(psi), 0.0])
 
 
 def earth_field(config: EarthFieldConfig) -> np.ndarray:
-    """Earth field vector in the world frame, a.u. (unit magnitude, dipping by the inclination)."""
+    """``(3,)`` Earth field vector in the world frame, a.u. (unit magnitude, dipping below the
+    horizon by ``config.inclination_deg``).
+    """
     inc = np.radians(config.inclination_deg)
     return np.cos(inc) * magnetic_north(config) - np.sin(inc) * np.array([0.0, 0.0, 1.0])
 
 
 def dipole_field(points: np.ndarray, dipoles: tuple[Dipole, ...], earth: EarthFieldConfig) -> np.ndarray:
-    """Field of ``dipoles`` at world ``points (..., 3)`` (metres), world frame, a.u."""
+    """The field of ferromagnetic dipoles (module docstring), distances clamped at
+    :data:`MIN_DISTANCE_M`.
+
+    Args:
+        points: ``(..., 3)`` world positions, metres.
+        dipoles: the objects (position m, moment A m^2, world frame).
+        earth: the Earth field (its ``magnitude_uT`` sets the a.u.).
+
+    Returns:
+        ``(..., 3)`` world frame, a.u.
+    """
     out = np.zeros(np.shape(points))
     for d in dipoles:
         r = np.asarray(points) - np.asarray(d.position_m)
@@ -43,24 +57,51 @@ def dipole_field(points: np.ndarray, dipoles: tuple[Dipole, ...], earth: EarthFi
 
 
 def gradient_field(points: np.ndarray, gradient: FieldGradientConfig, earth: EarthFieldConfig) -> np.ndarray:
-    """Departure of a non-uniform room field from the Earth field at ``points (..., 3)``, a.u."""
+    """The departure of a non-uniform room field from the Earth field.
+
+    Args:
+        points: ``(..., 3)`` world positions, metres.
+        gradient: ``d B_i / d x_j`` in uT/m (world frame) about ``origin_m``.
+        earth: the Earth field (its ``magnitude_uT`` sets the a.u.).
+
+    Returns:
+        ``(..., 3)`` world frame, a.u.
+    """
     g = np.asarray(gradient.gradient_uT_per_m).reshape(3, 3) / earth.magnitude_uT
     return (np.asarray(points) - np.asarray(gradient.origin_m)) @ g.T
 
 
 def field_at(points: np.ndarray, dipoles: tuple[Dipole, ...], earth: EarthFieldConfig,
              gradient: FieldGradientConfig | None = None) -> np.ndarray:
-    """Total field (Earth, room gradient, dipoles) at world ``points (..., 3)``, world frame, a.u."""
+    """The total field (Earth, room gradient, dipoles).
+
+    Args:
+        points: ``(..., 3)`` world positions, metres.
+        dipoles: ferromagnetic objects.
+        earth: the Earth field.
+        gradient: a non-uniform room field; None: uniform.
+
+    Returns:
+        ``(..., 3)`` world frame, a.u.
+    """
     out = earth_field(earth) + dipole_field(points, dipoles, earth)
     return out if gradient is None else out + gradient_field(points, gradient, earth)
 
 
 def carried_field(times: np.ndarray, n_sensors: int, magnets: tuple[CarriedMagnet, ...]) -> np.ndarray:
-    """Sensor-frame field ``(N, S, 3)`` (a.u.) of the magnets carried with the sensors at ``times (N,)``.
+    """The field of magnets carried with the sensors (a phone, a watch): constant in the sensor
+    frame, brought in and taken away with a smoothstep over ``ramp_s``, so the field never
+    jumps faster than a hand moves a magnet.
 
-    Each magnet's field is constant in the sensor frame (it moves with the sensor) and is
-    brought in and taken away with a smoothstep over ``ramp_s``, so the field never jumps
-    faster than a hand moves a magnet."""
+    Args:
+        times: ``(N,)`` sample times, seconds.
+        n_sensors: ``S``.
+        magnets: the magnets (start / end / ramp s, field a.u. sensor frame, sensor indices;
+            none listed: every sensor).
+
+    Returns:
+        ``(N, S, 3)`` a.u., sensor frame.
+    """
     out = np.zeros((times.shape[0], n_sensors, 3))
     for m in magnets:
         ramp = max(m.ramp_s, 1e-9)
