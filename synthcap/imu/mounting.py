@@ -50,10 +50,29 @@ def perturbed_mounting(
     joint_orientations: np.ndarray | None = None,
     slips_from_s: float | None = None,
 ) -> Mounting:
-    """Mounting per frame of the motion (``times (T,)``, segment poses ``(T, S, ...)``;
-    ``joint_orientations (T, J, 4)``, every joint's, for the skin twist). Slips happen from
-    ``slips_from_s`` on (None: the first time): a strap held still for the calibration pose
-    does not slip, and one that slipped there would corrupt the gyro bias learnt from it."""
+    """The mounting at each frame of the motion: skin twist, soft-tissue wobble and strap slips
+    on top of the placement. Slips happen from ``slips_from_s`` on: a strap held still for the
+    calibration pose does not slip, and one that slipped there would corrupt the gyro bias
+    learnt from it.
+
+    Args:
+        times: ``(T,)`` frame times, seconds (uniform).
+        seg_positions: ``(T, S, 3)`` the sensors' segment origins, metres, world frame.
+        seg_orientations: ``(T, S, 4)`` wxyz segment -> world.
+        placement: the nominal sites (offsets m, mount wxyz, bone axes, segment tree).
+        tissue: the soft-tissue spring (off at ``gain`` 0).
+        slip: strap slips (rate per minute, angle deg, offset m, duration s).
+        rng: the slip draws.
+        twist: the skin twist about the bone axis; None: none.
+        joint_orientations: ``(T, J, 4)`` wxyz joint -> world of every rig joint (needed with ``twist``).
+        slips_from_s: the first time a slip may start, seconds; None: ``times[0]``.
+
+    Returns:
+        The :class:`Mounting`, ``(T, S, 4)`` / ``(T, S, 3)``, slips sorted by time.
+
+    Raises:
+        ConfigError: a per-sensor tuple of ``twist`` or ``tissue`` does not have ``S`` entries.
+    """
     t, s = seg_positions.shape[:2]
     mount = np.broadcast_to(placement.mount, (t, s, 4)).copy()
     offsets = np.broadcast_to(placement.offsets, (t, s, 3)).copy()
@@ -82,9 +101,22 @@ def perturbed_mounting(
 
 def twist_angles(seg_orientations: np.ndarray, joint_orientations: np.ndarray, placement: SensorPlacement,
                  cfg: TwistConfig) -> np.ndarray:
-    """Skin twist of each sensor about its bone axis, ``(T, S)`` radians:
+    """The skin twist of each sensor about its bone axis,
     ``child[s] * twist(child relative to segment) - own[s] * twist(segment relative to parent)``,
-    each twist the swing-twist angle about the bone axis."""
+    each twist the swing-twist angle about the bone axis.
+
+    Args:
+        seg_orientations: ``(T, S, 4)`` wxyz segment -> world.
+        joint_orientations: ``(T, J, 4)`` wxyz joint -> world of every rig joint.
+        placement: each sensor's segment's child and parent joints and bone axis.
+        cfg: the per-sensor ``child`` / ``own`` shares (empty: 0).
+
+    Returns:
+        ``(T, S)`` radians.
+
+    Raises:
+        ConfigError: a per-sensor tuple does not have ``S`` entries.
+    """
     s = seg_orientations.shape[1]
     child, own = _per_sensor(cfg.child, s), _per_sensor(cfg.own, s)
     out = np.zeros(seg_orientations.shape[:2])
@@ -114,9 +146,21 @@ def _per_sensor(values: tuple[float, ...], n: int) -> np.ndarray:
 
 
 def tissue_displacement(times: np.ndarray, seg_positions: np.ndarray, seg_orientations: np.ndarray, cfg: SoftTissueConfig) -> np.ndarray:
-    """Spring displacement ``(T, S, 3)`` (metres, segment frame) driven by the segment's
-    acceleration (the B-spline's, i.e. central second differences), discretised by the
-    bilinear transform."""
+    """The soft-tissue spring's displacement, driven by the segment's acceleration (the
+    B-spline's, i.e. central second differences), discretised by the bilinear transform.
+
+    Args:
+        times: ``(T,)`` frame times, seconds (uniform).
+        seg_positions: ``(T, S, 3)`` segment origins, metres, world frame.
+        seg_orientations: ``(T, S, 4)`` wxyz segment -> world.
+        cfg: the spring (natural frequency Hz, damping ratio, gain, per-sensor scale).
+
+    Returns:
+        ``(T, S, 3)`` metres, segment frame.
+
+    Raises:
+        ConfigError: ``cfg.sensor_scale`` does not have ``S`` entries.
+    """
     fs = 1.0 / np.mean(np.diff(times))
     acc_world = PositionBSpline(float(times[0]), 1.0 / fs, seg_positions)(times, 2)
     acc_seg = rotations.rotate(rotations.conjugate(seg_orientations), acc_world)

@@ -35,17 +35,34 @@ G = 9.81
 
 
 def gauss_markov_adev(tau: np.ndarray, sigma: float, corr_time: float) -> np.ndarray:
-    """Analytic Allan deviation of a first-order Gauss-Markov process of std ``sigma``."""
+    """Analytic Allan deviation of a first-order Gauss-Markov process.
+
+    Args:
+        tau: averaging times, seconds (any shape).
+        sigma: the process's std, in its units.
+        corr_time: its correlation time, seconds.
+
+    Returns:
+        The Allan deviation at each ``tau``, ``sigma``'s units, float64.
+    """
     x = np.asarray(tau, dtype=np.float64) / corr_time
     avar = 2.0 * sigma**2 / x * (1.0 - (3.0 - 4.0 * np.exp(-x) + np.exp(-2.0 * x)) / (2.0 * x))
     return np.sqrt(np.maximum(avar, 0.0))
 
 
 def flicker_component_sigma(bias_instability: float, corr_time: float) -> float:
-    """Std of each Gauss-Markov component so the summed Allan deviation plateau is 0.664 B.
+    """The std of each Gauss-Markov component so that the summed Allan deviation's plateau is
+    0.664 B: the summed curve is flat within about 10% for tau from 0.1 to 30 correlation
+    times; it is scaled so that its top equals the floor of a flicker process of instability B.
 
-    The summed curve is flat within about 10% for tau from 0.1 to 30 correlation times;
-    it is scaled so that its top equals the floor of a flicker process of instability B."""
+    Args:
+        bias_instability: B, in the signal's units (rad/s or m/s^2).
+        corr_time: the centre correlation time, seconds (the components' spread over
+            :data:`FLICKER_SPREAD` times it).
+
+    Returns:
+        The per-component std, B's units.
+    """
     times = corr_time * FLICKER_SPREAD
     band = np.logspace(np.log10(times[0]), np.log10(times[-1]), 50)
     unit = np.sqrt(sum(gauss_markov_adev(band, 1.0, t) ** 2 for t in times))
@@ -53,7 +70,19 @@ def flicker_component_sigma(bias_instability: float, corr_time: float) -> float:
 
 
 def gauss_markov(n: int, shape: tuple[int, ...], sigma: float, corr_time: float, fs: float, rng: np.random.Generator) -> np.ndarray:
-    """Stationary first-order Gauss-Markov samples ``(n, *shape)`` of std ``sigma``."""
+    """Stationary first-order Gauss-Markov samples (the first one drawn from the stationary law).
+
+    Args:
+        n: the number of samples (time axis).
+        shape: the shape of each sample.
+        sigma: the std, in the process's units.
+        corr_time: the correlation time, seconds.
+        fs: the sample rate, Hz.
+        rng: the draws.
+
+    Returns:
+        ``(n, *shape)`` float64.
+    """
     phi = np.exp(-1.0 / (fs * corr_time))
     drive = rng.standard_normal((n,) + shape) * sigma * np.sqrt(1.0 - phi**2)
     start = rng.standard_normal(shape) * sigma
@@ -62,7 +91,20 @@ def gauss_markov(n: int, shape: tuple[int, ...], sigma: float, corr_time: float,
 
 
 def bias_processes(n: int, shape: tuple[int, ...], cfg: InertialSensorConfig, fs: float, rng: np.random.Generator) -> np.ndarray:
-    """Time-varying bias (flicker-like bias instability + rate random walk), ``(n, *shape)``."""
+    """The time-varying bias: flicker-like bias instability (the :data:`FLICKER_SPREAD`
+    Gauss-Markov sum) plus rate random walk.
+
+    Args:
+        n: the number of samples at ``fs``.
+        shape: per-sample shape, e.g. ``(S, 3)``.
+        cfg: ``bias_instability`` (units), ``bias_correlation_time_s`` (s),
+            ``rate_random_walk`` (units/s/sqrt(Hz)).
+        fs: the internal sample rate, Hz.
+        rng: the draws.
+
+    Returns:
+        ``(n, *shape)`` in the sensor's units (rad/s or m/s^2), sensor frame.
+    """
     bias = np.zeros((n,) + shape)
     if cfg.bias_instability > 0:
         sigma = flicker_component_sigma(cfg.bias_instability, cfg.bias_correlation_time_s)
@@ -74,17 +116,35 @@ def bias_processes(n: int, shape: tuple[int, ...], cfg: InertialSensorConfig, fs
 
 
 def error_matrices(n_sensors: int, scale_factor: float, misalignment_rad: float, rng: np.random.Generator) -> np.ndarray:
-    """``(S, 3, 3)`` matrices I + scale-factor diagonal + off-diagonal cross-axis terms."""
+    """Per-sensor error matrices: I + scale-factor diagonal + off-diagonal cross-axis terms.
+
+    Args:
+        n_sensors: ``S``.
+        scale_factor: the scale-factor error's sd (a fraction, 0.01 = 1 %).
+        misalignment_rad: the cross-axis terms' sd, radians.
+        rng: the draws.
+
+    Returns:
+        ``(S, 3, 3)`` float64, applied to sensor-frame column vectors.
+    """
     m = np.eye(3) + np.eye(3) * rng.normal(0.0, scale_factor, (n_sensors, 3, 1))
     off = rng.normal(0.0, misalignment_rad, (n_sensors, 3, 3)) * (1.0 - np.eye(3))
     return m + off
 
 
 def motion_activity(rate: np.ndarray, force: np.ndarray, fs: float) -> np.ndarray:
-    """How much each sensor moves, ``(N, S)`` in [0, 1], from its true angular rate and specific
-    force ``(N, S, 3)`` at ``fs`` Hz: 1 while the rate exceeds ``MOTION_RATE`` or the specific
+    """How much each sensor moves: 1 while the rate exceeds ``MOTION_RATE`` or the specific
     force departs from g by more than ``MOTION_FORCE``, 0 otherwise, first-order low-passed
-    with time constant ``MOTION_TAU_S`` (starting from the first sample's value)."""
+    with time constant ``MOTION_TAU_S`` (starting from the first sample's value).
+
+    Args:
+        rate: ``(N, S, 3)`` true angular rate, rad/s, sensor frame.
+        force: ``(N, S, 3)`` true specific force, m/s^2, sensor frame.
+        fs: the sample rate, Hz.
+
+    Returns:
+        ``(N, S)`` float64 in [0, 1].
+    """
     moving = (np.linalg.norm(rate, axis=-1) > MOTION_RATE) | (np.abs(np.linalg.norm(force, axis=-1) - G) > MOTION_FORCE)
     a = min(1.0 / (fs * MOTION_TAU_S), 1.0)
     x = moving.astype(np.float64)
@@ -94,8 +154,18 @@ def motion_activity(rate: np.ndarray, force: np.ndarray, fs: float) -> np.ndarra
 
 def corrupt_inertial(true: np.ndarray, cfg: InertialSensorConfig, fs: float, rng: np.random.Generator,
                      activity: np.ndarray | None = None) -> np.ndarray:
-    """Apply every error term except quantisation to ``true (N, S, 3)`` sampled at ``fs`` Hz;
-    ``activity (N, S)`` (:func:`motion_activity`) scales the motion bias (None: no motion bias)."""
+    """Apply every error term of the module docstring except quantisation.
+
+    Args:
+        true: ``(N, S, 3)`` true readings (rad/s or m/s^2), sensor frame.
+        cfg: the sensor's error model.
+        fs: the sample rate of ``true``, Hz (the white noise's std is N sqrt(fs)).
+        rng: the draws.
+        activity: ``(N, S)`` (:func:`motion_activity`) scales the motion bias; None: no motion bias.
+
+    Returns:
+        ``(N, S, 3)`` float64, clipped at +/- ``cfg.saturation``.
+    """
     n, s = true.shape[:2]
     m = error_matrices(s, cfg.scale_factor, np.radians(cfg.misalignment_deg), rng)
     if cfg.matrix:
@@ -111,7 +181,17 @@ def corrupt_inertial(true: np.ndarray, cfg: InertialSensorConfig, fs: float, rng
 
 
 def corrupt_magnetic(true: np.ndarray, cfg: MagnetometerConfig, fs: float, rng: np.random.Generator) -> np.ndarray:
-    """Soft iron, hard iron (known and random parts), white noise and saturation on ``true (N, S, 3)`` (a.u.)."""
+    """Soft iron, hard iron (known and random parts), white noise and saturation.
+
+    Args:
+        true: ``(N, S, 3)`` true field, a.u., sensor frame.
+        cfg: the magnetometer's error model (a.u.).
+        fs: the sample rate, Hz.
+        rng: the draws.
+
+    Returns:
+        ``(N, S, 3)`` float64, a.u., clipped at +/- ``cfg.saturation``.
+    """
     s = true.shape[1]
     known = np.asarray(cfg.matrix).reshape(3, 3) if cfg.matrix else np.eye(3)
     soft = known @ (np.eye(3) + rng.normal(0.0, cfg.soft_iron, (s, 3, 3)))
@@ -121,5 +201,5 @@ def corrupt_magnetic(true: np.ndarray, cfg: MagnetometerConfig, fs: float, rng: 
 
 
 def quantise(x: np.ndarray, step: float) -> np.ndarray:
-    """Round to multiples of ``step`` (no-op for 0)."""
+    """``x`` rounded to multiples of ``step`` (in ``x``'s units; ``step`` <= 0: ``x`` unchanged)."""
     return x if step <= 0 else np.round(x / step) * step

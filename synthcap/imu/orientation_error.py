@@ -8,10 +8,17 @@ from synthcap import rotations
 
 
 def heading_tilt_error(estimate: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Heading and tilt error, degrees, of world-frame orientations ``(..., 4)``.
+    """Heading and tilt error of orientations against the truth, both in the same world frame.
 
     The error rotation E = estimate * truth^-1 (world frame) is split by swing-twist about
     Z: the twist angle (signed) is the heading error, the swing angle the tilt error.
+
+    Args:
+        estimate: ``(..., 4)`` wxyz sensor -> world.
+        truth: ``(..., 4)`` wxyz sensor -> world.
+
+    Returns:
+        ``(heading, tilt)``, each ``(...)`` degrees; heading signed in [-180, 180), tilt >= 0.
     """
     e = rotations.multiply(estimate, rotations.conjugate(truth))
     e = rotations.canonical(e)
@@ -23,5 +30,7 @@ def heading_tilt_error(estimate: np.ndarray, truth: np.ndarray) -> tuple[np.ndar
 
 
 def world_orientation(orientation: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    """Sensor -> world from sensor -> IMU world ``(K, S, 4)`` and R_iw ``(S, 4)``."""
+    """Sensor -> world from sensor -> IMU world ``orientation`` ``(K, S, 4)`` and the reference
+    R_iw ``ref`` ``(S, 4)`` (wxyz): R_iw R_m, ``(K, S, 4)``.
+    """
     return rotations.multiply(ref, orientation)

@@ -72,11 +72,25 @@ class SensorPlacement:
 
     @property
     def num_sensors(self) -> int:
+        """The number ``S`` of sensors."""
         return len(self.names)
 
 
 def place_sensors(skeleton: Skeleton, config: PlacementConfig, rng: np.random.Generator) -> SensorPlacement:
-    """Place the 13 sensors on ``skeleton`` (reached through its name table), with jitter from ``rng``."""
+    """Place the 13 sensors on a skeleton: each on its TotalCapture segment at a fixed share of
+    the bone, pushed out to the skin, x along the bone and z outward, then jittered.
+
+    Args:
+        skeleton: the performer's rig (rest pose; reached through its name table).
+        config: skin radius (m) and the per-take position (m) and orientation (deg) jitter sd.
+        rng: the jitter draws (``(13, 3)`` positions, then ``(13, 3)`` rotation vectors).
+
+    Returns:
+        The :class:`SensorPlacement`, sensors in ``IMU_NAMES`` order (offsets metres, segment frame).
+
+    Raises:
+        NameTableError: the rig has no name table or lacks a sensor's segment.
+    """
     table = find_name_table(skeleton.names)
     rest = skeleton.rest_positions()
     body = _body_axes(skeleton, table, rest)

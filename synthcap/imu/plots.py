@@ -15,7 +15,18 @@ from synthcap.imu.readings import ImuReadings  # noqa: E402
 
 
 def plot_orientation_errors(readings: ImuReadings, path: str | Path, title: str = "") -> Path:
-    """Heading and tilt error (simulated vs true orientation, degrees) per sensor over time."""
+    """Plot heading and tilt error (estimate vs true orientation, degrees) per sensor over time,
+    slips dotted, as a PNG.
+
+    Args:
+        readings: the simulated readings (their estimate in the IMU world is turned into the
+            world by the true R_iw).
+        path: the PNG written.
+        title: the figure title; empty: a default.
+
+    Returns:
+        ``path``.
+    """
     heading, tilt = heading_tilt_error(world_orientation(readings.orientation, readings.true_calibration.ref), readings.true_orientation)
     t = readings.times
     fig, axes = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
@@ -41,7 +52,18 @@ def plot_orientation_errors(readings: ImuReadings, path: str | Path, title: str 
 
 
 def plot_allan(taus: np.ndarray, curves: dict[str, np.ndarray], path: str | Path, units: str, notes: str = "") -> Path:
-    """Log-log Allan deviation curves (one per label) with the read-off figures in ``notes``."""
+    """Plot log-log Allan deviation curves, one per label, as a PNG.
+
+    Args:
+        taus: ``(M,)`` averaging times, seconds.
+        curves: ``{label: (M,) Allan deviation}``.
+        path: the PNG written.
+        units: the deviation's units for the y label (e.g. ``"rad/s"``).
+        notes: text (the read-off figures) printed in the corner.
+
+    Returns:
+        ``path``.
+    """
     fig, ax = plt.subplots(figsize=(7, 5))
     for label, adev in curves.items():
         ax.loglog(taus, adev, label=label)

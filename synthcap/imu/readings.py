@@ -66,4 +66,5 @@ class ImuReadings:
 
     @property
     def num_frames(self) -> int:
+        """The number ``K`` of output samples."""
         return int(self.orientation.shape[0])
