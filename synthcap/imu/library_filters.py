@@ -27,13 +27,36 @@ _NWU_FROM_ENU = rotations.from_axis_angle(np.array([0.0, 0.0, -np.pi / 2]))
 
 
 def run_vqf(gyro: np.ndarray, acc: np.ndarray, mag: np.ndarray, fps: float) -> np.ndarray:
-    """``vqf.VQF`` (real time, default parameters) over one sensor's samples."""
+    """``vqf.VQF`` (real time, default parameters) over one sensor's samples.
+
+    Args:
+        gyro: ``(K, 3)`` angular rate, rad/s, sensor frame.
+        acc: ``(K, 3)`` specific force, m/s^2, sensor frame.
+        mag: ``(K, 3)`` magnetic field, sensor frame (any unit).
+        fps: sample rate, Hz.
+
+    Returns:
+        ``(K, 4)`` wxyz sensor -> NWU IMU world (VQF's ENU output turned a quarter about up).
+    """
     out = vqf.VQF(1.0 / fps).updateBatch(*(np.ascontiguousarray(v, dtype=np.float64) for v in (gyro, acc, mag)))
     return rotations.multiply(_NWU_FROM_ENU, out["quat9D"])
 
 
 def run_imufusion(gyro: np.ndarray, acc: np.ndarray, mag: np.ndarray, fps: float) -> np.ndarray:
-    """``imufusion.Ahrs`` (its example's settings) over one sensor's samples."""
+    """``imufusion.Ahrs`` (its example's settings, NWU convention) over one sensor's samples.
+
+    Args:
+        gyro: ``(K, 3)`` angular rate, rad/s, sensor frame (fed in deg/s).
+        acc: ``(K, 3)`` specific force, m/s^2, sensor frame (fed in g).
+        mag: ``(K, 3)`` magnetic field, sensor frame (any unit).
+        fps: sample rate, Hz.
+
+    Returns:
+        ``(K, 4)`` wxyz sensor -> NWU IMU world.
+
+    Raises:
+        ModuleNotFoundError: imufusion is not installed (the ``dev`` extra).
+    """
     import imufusion  # deferred: imufusion is an optional (dev extra) dependency
 
     ahrs = imufusion.Ahrs()
@@ -52,7 +75,18 @@ LIBRARY_FILTERS = {"vqf": run_vqf, "imufusion": run_imufusion}
 
 
 def run_per_sensor(name: str, increments: np.ndarray, acc: np.ndarray, mag: np.ndarray, fps: float) -> np.ndarray:
-    """A library filter over ``(K, S, ...)`` sensors, fed the strapdown ``increments (K, S, 4)``
-    as the rates that reproduce them (rotation vector / period), as a device's SDI output."""
+    """A library filter over every sensor, fed the strapdown increments as the rates that
+    reproduce them (rotation vector / period), as a device's SDI output.
+
+    Args:
+        name: ``"vqf"`` or ``"imufusion"`` (:data:`LIBRARY_FILTERS`).
+        increments: ``(K, S, 4)`` wxyz sensor-frame rotation from sample k-1 to k.
+        acc: ``(K, S, 3)`` specific force, m/s^2, sensor frame.
+        mag: ``(K, S, 3)`` magnetic field, sensor frame.
+        fps: output rate, Hz.
+
+    Returns:
+        ``(K, S, 4)`` wxyz sensor -> NWU IMU world.
+    """
     rates = rotations.to_axis_angle(np.concatenate([increments[1:2], increments[1:]])) * fps
     return np.stack([LIBRARY_FILTERS[name](rates[:, s], acc[:, s], mag[:, s], fps) for s in range(acc.shape[1])], axis=1)

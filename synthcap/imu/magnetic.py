@@ -18,16 +18,16 @@ MIN_DISTANCE_M = 0.05  # a sensor never sits inside the object: clamp r to avoid
 
 
 def magnetic_north(config: EarthFieldConfig) -> np.ndarray:
-    """``(3,)`` unit horizontal vector of magnetic north in the world frame (``config.north_heading_deg``
-    about Z from +X).
+    """``(3,)`` unit horizontal vector of magnetic north in the world frame, at ``config``'s
+    ``north_heading_deg`` about Z from +X.
     """
     psi = np.radians(config.north_heading_deg)
     return np.array([np.cos(psi), np.sin(psi), 0.0])
 
 
 def earth_field(config: EarthFieldConfig) -> np.ndarray:
-    """``(3,)`` Earth field vector in the world frame, a.u. (unit magnitude, dipping below the
-    horizon by ``config.inclination_deg``).
+    """``(3,)`` Earth field vector of ``config`` in the world frame, a.u. (unit magnitude,
+    dipping below the horizon by its ``inclination_deg``).
     """
     inc = np.radians(config.inclination_deg)
     return np.cos(inc) * magnetic_north(config) - np.sin(inc) * np.array([0.0, 0.0, 1.0])

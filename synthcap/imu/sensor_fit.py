@@ -75,9 +75,18 @@ class NoiseFit:
 
 
 def fit_noise(samples: np.ndarray, fs: float) -> NoiseFit:
-    """Allan-deviation figures of rest samples ``(N, 3)`` (axes pooled). The rest phases
-    last 26-46 s, so the floor is read on tau up to a tenth of that: B is then an upper
-    bound (the curve may fall further at longer tau)."""
+    """Allan-deviation figures of rest samples, axes pooled. The rest phases last 26-46 s, so
+    the floor is read on tau up to about a thirtieth of that (the default taus reach a tenth,
+    their last two thirds are left out): B is then an upper bound (the curve may fall further
+    at longer tau).
+
+    Args:
+        samples: ``(N, 3)`` readings at rest (rad/s, m/s^2 or uT), sensor frame.
+        fs: the sample rate, Hz.
+
+    Returns:
+        The :class:`NoiseFit` (density in units/sqrt(Hz), instability in units).
+    """
     taus, adev = allan_deviation(samples - samples.mean(axis=0), fs)
     pooled = np.sqrt(np.mean(adev**2, axis=1))
     keep = taus <= taus[-1] / 3  # the last taus rest on a handful of clusters
@@ -85,8 +94,15 @@ def fit_noise(samples: np.ndarray, fs: float) -> NoiseFit:
 
 
 def rest_field(trial: BroadTrial) -> EarthFieldConfig:
-    """Earth field at rest before the movement: norm (uT), dip (from the accelerometer's up)
-    and north's heading in the ENU world (from +x towards +y, by the optical orientation)."""
+    """The Earth field at rest before the movement.
+
+    Args:
+        trial: the BROAD trial.
+
+    Returns:
+        The :class:`EarthFieldConfig`: norm (uT), dip (degrees, from the accelerometer's up)
+        and north's heading in the ENU world (degrees from +x towards +y, by the optical orientation).
+    """
     still = _finite_rest(trial)
     world = rotations.rotate(trial.quat[still], trial.mag[still]).mean(axis=0)
     up, mag = trial.acc[still].mean(axis=0), trial.mag[still].mean(axis=0)
@@ -96,9 +112,18 @@ def rest_field(trial: BroadTrial) -> EarthFieldConfig:
 
 
 def fit_delays(trial: BroadTrial, splines: SiteSplines, earth: EarthFieldConfig) -> tuple[float, float, float]:
-    """Latency (s) of the accelerometer, gyro and magnetometer against the optical motion:
-    the delay in [0, 10] samples (to an eighth of a sample) that minimises the RMS
-    difference of the readings from the ideal ones over the movement phase."""
+    """The latency of the accelerometer, gyro and magnetometer against the optical motion: the
+    delay in [0, 10] samples (to an eighth of a sample) that minimises the RMS difference of
+    the readings from the ideal ones over the movement phase.
+
+    Args:
+        trial: the BROAD trial.
+        splines: the splines of its optical trajectory (:func:`optical_trajectory`).
+        earth: the rest field (:func:`rest_field`).
+
+    Returns:
+        ``(acc, gyro, mag)`` delays, seconds.
+    """
     ok = np.flatnonzero(trial.movement & np.isfinite(trial.quat).all(axis=-1))[::3]
     times = ok / trial.fs
     rest = _finite_rest(trial)
@@ -141,26 +166,51 @@ def _finite_rest(trial: BroadTrial) -> np.ndarray:
 
 
 def held_rate(samples: np.ndarray, fs: float) -> float:
-    """The rate (Hz) at which a sensor really samples when its readings at ``fs`` repeat
-    between samples (0: they never repeat)."""
+    """The rate at which a sensor really samples when its readings at ``fs`` repeat between samples.
+
+    Args:
+        samples: ``(N, 3)`` readings at ``fs``.
+        fs: the recording's rate, Hz.
+
+    Returns:
+        Hz; 0 when under 1 % of the samples repeat the one before.
+    """
     repeats = float(np.mean(np.all(samples[1:] == samples[:-1], axis=-1)))
     return 0.0 if repeats < 0.01 else fs * (1.0 - repeats)
 
 
 def magnetometer_residual(trial: BroadTrial, orientation: np.ndarray, earth: EarthFieldConfig) -> tuple[np.ndarray, np.ndarray]:
-    """What the magnetometer reads beyond the Earth field, uT: in the sensor frame and in
-    the world frame, ``(N, 3)`` each, with ``orientation (N, 4)`` the sensor -> ENU poses
-    the readings belong to (the optical poses a magnetometer latency earlier)."""
+    """What the magnetometer reads beyond the Earth field.
+
+    Args:
+        trial: the BROAD trial (``mag`` in uT).
+        orientation: ``(N, 4)`` wxyz sensor -> ENU poses the readings belong to (the optical
+            poses a magnetometer latency earlier).
+        earth: the rest field.
+
+    Returns:
+        ``(sensor, world)``: the residual, uT, ``(N, 3)`` in the sensor frame and in the ENU world.
+    """
     earth_s = rotations.rotate(rotations.conjugate(orientation), _earth_vector(earth))
     sensor = trial.mag - earth_s
     return sensor, rotations.rotate(orientation, sensor)
 
 
 def fit_carried_magnet(trial: BroadTrial, orientation: np.ndarray, earth: EarthFieldConfig) -> CarriedMagnet | None:
-    """A magnet carried with the sensor: the longest stretch where the sensor-frame
-    residual field (low-passed at 1 Hz) exceeds ``CARRIED_NORM_DEV`` of the Earth field, and
-    its mean there (a.u.). None when no stretch lasts 2 s. Unlike the field's norm, this
-    residual is constant while the magnet rides along, whatever the sensor's orientation."""
+    """A magnet carried with the sensor: the longest stretch where the sensor-frame residual
+    field (low-passed at 1 Hz) exceeds ``CARRIED_NORM_DEV`` of the Earth field. Unlike the
+    field's norm, this residual is constant while the magnet rides along, whatever the
+    sensor's orientation.
+
+    Args:
+        trial: the BROAD trial.
+        orientation: ``(N, 4)`` wxyz sensor -> ENU poses of the readings.
+        earth: the rest field.
+
+    Returns:
+        The :class:`CarriedMagnet` (its mean field there, a.u., sensor frame; start / end s,
+        1 s ramp), or None when no stretch lasts 2 s.
+    """
     sensor, _ = magnetometer_residual(trial, orientation, earth)
     sos = butter(2, 1.0 / (0.5 * trial.fs), output="sos")
     strength = sosfiltfilt(sos, np.linalg.norm(sensor, axis=-1)) / earth.magnitude_uT
@@ -204,11 +254,21 @@ def _affine_towards_identity(x: np.ndarray, y: np.ndarray, ridge: float, scale: 
 
 def fit_iron(trial: BroadTrial, orientation: np.ndarray, earth: EarthFieldConfig,
              exclude: CarriedMagnet | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The magnetometer's calibration residual: ``m = A R^T b + h`` (soft-iron matrix A,
-    hard-iron offset h in uT) fitted over the samples without a carried magnet and with a
+    """The magnetometer's calibration residual ``m = A R^T b + h`` (soft-iron matrix A,
+    hard-iron offset h), fitted over the samples without a carried magnet and with a
     world-frame residual under ``DIPOLE_MIN_UT`` (a room magnet's close passes are not the
     sensor's), ridge-pulled towards A = I (``IRON_RIDGE`` per sample) so that orientations
-    the trial barely visits do not decide it."""
+    the trial barely visits do not decide it.
+
+    Args:
+        trial: the BROAD trial.
+        orientation: ``(N, 4)`` wxyz sensor -> ENU poses of the readings.
+        earth: the rest field (b, uT).
+        exclude: a carried magnet whose stretch (with its ramps) is left out.
+
+    Returns:
+        ``(A, h)``: ``(3, 3)`` and ``(3,)`` uT, sensor frame.
+    """
     _, world = magnetometer_residual(trial, orientation, earth)
     ok = _usable(trial, exclude) & (np.linalg.norm(world, axis=-1) < DIPOLE_MIN_UT)
     x = rotations.rotate(rotations.conjugate(orientation[ok]), _earth_vector(earth))
@@ -216,10 +276,19 @@ def fit_iron(trial: BroadTrial, orientation: np.ndarray, earth: EarthFieldConfig
 
 
 def fit_axes(readings: np.ndarray, ideal: np.ndarray, use: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
-    """A sensor's axes against the reference frame of ``ideal``: ``readings ~ M ideal + b``
-    (both ``(N, 3)``, low-passed at ``AXES_LOWPASS_HZ``: the optical ideals carry noise and
-    the interpolation of its gaps above that) over the samples ``use (N,)``, M ridge-pulled
-    towards I (``AXES_RIDGE`` per sample). Returns ``(M (3, 3), b (3,))``, units of the readings."""
+    """A sensor's axes against the reference frame of ``ideal``: ``readings ~ M ideal + b``,
+    both low-passed at ``AXES_LOWPASS_HZ`` (the optical ideals carry noise and the
+    interpolation of its gaps above that), M ridge-pulled towards I (``AXES_RIDGE`` per sample).
+
+    Args:
+        readings: ``(N, 3)`` real readings, sensor frame.
+        ideal: ``(N, 3)`` ideal readings of the optical motion, same units.
+        use: ``(N,)`` bool, the samples fitted.
+        fs: the sample rate, Hz.
+
+    Returns:
+        ``(M, b)``: ``(3, 3)`` and ``(3,)`` in the readings' units.
+    """
     sos = butter(2, AXES_LOWPASS_HZ / (0.5 * fs), output="sos")
     x, y = sosfiltfilt(sos, ideal, axis=0)[use], sosfiltfilt(sos, readings, axis=0)[use]
     return _affine_towards_identity(x, y, AXES_RIDGE, float(np.sqrt(np.mean(np.sum(x * x, axis=-1)))))
@@ -229,9 +298,20 @@ def fit_inertial_axes(trial: BroadTrial, splines: SiteSplines, earth: EarthField
                       gyro_delay: float) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
     """:func:`fit_axes` of the accelerometer on the quasi-static samples (optical linear
     acceleration under ``STATIC_ACC``, rate under ``STATIC_RATE``) and of the gyro over the
-    movement phase, both on samples at least ``GAP_MARGIN_S`` from an optical gap, each
-    sensor against the ideal readings of the optical motion its delay earlier:
-    ``((M_acc, b_acc), (M_gyro, b_gyro in motion))``."""
+    movement phase, both on samples at least ``GAP_MARGIN_S`` from an optical gap, each sensor
+    against the ideal readings of the optical motion its delay earlier.
+
+    Args:
+        trial: the BROAD trial.
+        splines: the splines of its optical trajectory.
+        earth: the rest field.
+        acc_delay: the accelerometer's latency, seconds (:func:`fit_delays`).
+        gyro_delay: the gyro's latency, seconds.
+
+    Returns:
+        ``((M_acc, b_acc), (M_gyro, b_gyro))``: ``(3, 3)`` matrices and ``(3,)`` biases (m/s^2;
+        rad/s, the gyro's bias in motion).
+    """
     times = np.arange(trial.num_samples) / trial.fs
     margin = int(GAP_MARGIN_S * trial.fs)
     gap = ~np.isfinite(trial.quat).all(axis=-1)
@@ -249,9 +329,19 @@ def fit_inertial_axes(trial: BroadTrial, splines: SiteSplines, earth: EarthField
 
 def fit_gradient(trial: BroadTrial, orientation: np.ndarray, earth: EarthFieldConfig,
                  exclude: CarriedMagnet | None = None) -> FieldGradientConfig:
-    """The room's field gradient (uT/m, about the first optical position): least squares of
-    the world-frame residual (low-passed at 1 Hz) on the displacement, over the samples
-    where that residual is under ``DIPOLE_MIN_UT`` (a magnet's close passes are the dipole's)."""
+    """The room's field gradient about the first optical position: least squares of the
+    world-frame residual (low-passed at 1 Hz) on the displacement, over the samples where that
+    residual is under ``DIPOLE_MIN_UT`` (a magnet's close passes are the dipole's).
+
+    Args:
+        trial: the BROAD trial (its magnetometer corrected for A and h).
+        orientation: ``(N, 4)`` wxyz sensor -> ENU poses of the readings.
+        earth: the rest field.
+        exclude: a carried magnet whose stretch is left out.
+
+    Returns:
+        The :class:`FieldGradientConfig` (uT/m, world ENU; origin metres).
+    """
     _, world = magnetometer_residual(trial, orientation, earth)
     sos = butter(2, 1.0 / (0.5 * trial.fs), output="sos")
     smooth = sosfiltfilt(sos, world, axis=0)
@@ -263,11 +353,22 @@ def fit_gradient(trial: BroadTrial, orientation: np.ndarray, earth: EarthFieldCo
 
 def fit_dipole(trial: BroadTrial, orientation: np.ndarray, earth: EarthFieldConfig, exclude: CarriedMagnet | None = None,
                gradient: FieldGradientConfig | None = None, min_field_ut: float = DIPOLE_MIN_UT) -> Dipole | None:
-    """A magnet lying in the room: the dipole (position m, moment A m^2, world frame) whose
-    field best explains the world-frame residual of the magnetometer (beyond the room
-    ``gradient``) along the optical positions (``orientation`` as in
-    :func:`magnetometer_residual`). None when the residual, low-passed at 5 Hz, never
-    exceeds ``min_field_ut``."""
+    """A magnet lying in the room: the dipole whose field best explains the world-frame
+    residual of the magnetometer (beyond the room ``gradient``) along the optical positions
+    (robust least squares from six starts around the strongest residual).
+
+    Args:
+        trial: the BROAD trial (its magnetometer corrected for A and h).
+        orientation: ``(N, 4)`` wxyz sensor -> ENU poses of the readings (as in
+            :func:`magnetometer_residual`).
+        earth: the rest field.
+        exclude: a carried magnet whose stretch is left out.
+        gradient: the room gradient removed first; None: none.
+        min_field_ut: the residual (low-passed at 5 Hz) must exceed this, uT.
+
+    Returns:
+        The :class:`Dipole` (position m, moment A m^2, ENU world), or None.
+    """
     _, world = magnetometer_residual(trial, orientation, earth)
     if gradient is not None:
         world = world - earth.magnitude_uT * gradient_field(trial.pos, gradient, earth)
@@ -294,8 +395,16 @@ def fit_dipole(trial: BroadTrial, orientation: np.ndarray, earth: EarthFieldConf
 
 def fit_shocks(trial: BroadTrial) -> ShockConfig:
     """Taps in the movement phase: impulses of the high-passed specific force above
-    ``SHOCK_THRESHOLD``; rate per second of movement, log-normal peaks, the mean axis, ring
-    frequency (zero crossings in the decay) and decay time (e-folding of the envelope)."""
+    ``SHOCK_THRESHOLD``.
+
+    Args:
+        trial: the BROAD trial.
+
+    Returns:
+        The :class:`ShockConfig`: rate per second of movement, log-normal peaks (m/s^2), the
+        mean axis (sensor frame), ring frequency (Hz, zero crossings in the decay) and decay
+        time (s, e-folding of the envelope); only the rate when under 3 taps are found.
+    """
     sos = butter(2, SHOCK_HP_HZ / (0.5 * trial.fs), output="sos")
     hp = trial.acc - sosfiltfilt(sos, trial.acc, axis=0)
     norm = np.linalg.norm(hp, axis=-1)
@@ -335,7 +444,15 @@ def _ring_down(hp: np.ndarray, events: np.ndarray, span: int, axis: np.ndarray, 
 
 
 def fitted_preset(trial: BroadTrial, name: str | None = None) -> ImuConfig:
-    """The preset of this trial's sensor and room (module docstring), at the trial's rate."""
+    """The preset of this trial's sensor and room (module docstring), at the trial's rate.
+
+    Args:
+        trial: the BROAD trial.
+        name: the preset's name; None: ``broad_<trial name>``.
+
+    Returns:
+        The :class:`ImuConfig` (magnetometer in a.u. of the rest field's norm; internal rate 2 fs).
+    """
     rest = _finite_rest(trial)
     earth = rest_field(trial)
     splines = SiteSplines(optical_trajectory(trial, OPTICAL_CUTOFF_HZ))

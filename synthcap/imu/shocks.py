@@ -19,7 +19,18 @@ DECAYS_KEPT = 8.0  # an impulse is cut off after this many decay times
 
 
 def shock_acceleration(times: np.ndarray, n_sensors: int, cfg: ShockConfig, rng: np.random.Generator) -> np.ndarray:
-    """Sensor-frame specific force of the taps ``(N, S, 3)`` m/s^2 at uniform ``times (N,)``."""
+    """The specific force of taps on the housing: per sensor Poisson taps, each a decaying
+    sinusoid along ``cfg.axis`` with a log-normal peak of random sign.
+
+    Args:
+        times: ``(N,)`` uniform sample times, seconds.
+        n_sensors: ``S``.
+        cfg: rate per second, peak (m/s^2) and its log sd, axis (sensor frame), ring (Hz), decay (s).
+        rng: the draws.
+
+    Returns:
+        ``(N, S, 3)`` m/s^2, sensor frame (zeros at rate 0 or under 2 samples).
+    """
     out = np.zeros((times.shape[0], n_sensors, 3))
     if cfg.rate_per_s <= 0 or times.shape[0] < 2:
         return out

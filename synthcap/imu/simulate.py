@@ -36,7 +36,18 @@ STATIC_LIMIT_DEG = 1.0  # segments may turn this much over the calibration windo
 
 
 def resolve_config(config: ImuConfig | str | Path) -> ImuConfig:
-    """A config object, a preset name or a TOML path -> :class:`ImuConfig` (validated)."""
+    """A config object, a preset name or a TOML path -> a validated :class:`ImuConfig`.
+
+    Args:
+        config: an :class:`ImuConfig` (checked only), a preset name (``sim_assets/imu``) or a TOML file.
+
+    Returns:
+        The config.
+
+    Raises:
+        ConfigError: ``sampling.internal_rate_hz`` is not an even multiple of
+            ``sampling.output_fps``, or the preset is unknown or invalid.
+    """
     cfg = config if isinstance(config, ImuConfig) else load_preset(config)
     n = cfg.sampling.internal_rate_hz / cfg.sampling.output_fps
     if abs(n - round(n)) > 1e-9 or round(n) % 2:
@@ -71,12 +82,23 @@ class SensorOutputs:
 
 
 def random_streams(seed: int) -> dict[str, np.random.Generator]:
-    """One independent generator per random part of the simulator (``RNG_STREAMS``)."""
+    """One independent generator per random part of the simulator (``RNG_STREAMS``), spawned
+    from ``seed``: ``{stream name: Generator}``.
+    """
     return {k: np.random.default_rng(s) for k, s in zip(RNG_STREAMS, np.random.SeedSequence(seed).spawn(len(RNG_STREAMS)))}
 
 
 def output_times(cfg: ImuConfig, duration_s: float, rng: np.random.Generator) -> np.ndarray:
-    """``(K,)`` times of the output samples over ``duration_s`` (clock offset and jitter included)."""
+    """The times of the output samples, clock offset and jitter included.
+
+    Args:
+        cfg: the config (``sampling.output_fps`` Hz, ``timing.offset_s`` / ``jitter_s`` s).
+        duration_s: the motion's duration, seconds.
+        rng: the jitter draws.
+
+    Returns:
+        ``(K,)`` video times, seconds, K = floor(duration fps) + 1.
+    """
     fps = cfg.sampling.output_fps
     k = int(np.floor(duration_s * fps + 1e-9)) + 1
     return np.arange(k) / fps + cfg.timing.offset_s + rng.normal(0.0, cfg.timing.jitter_s, k)

@@ -22,14 +22,18 @@ from synthcap import rotations
 
 
 def internal_times(output_times: np.ndarray, oversampling: int, output_fps: float) -> np.ndarray:
-    """``(K * n,)`` internal sample times for ``output_times (K,)`` (seconds)."""
+    """``(K * n,)`` internal sample times, seconds, for ``output_times`` ``(K,)`` seconds at
+    ``output_fps`` Hz with ``oversampling`` n internal samples per output period, centred on each.
+    """
     period = 1.0 / output_fps
     sub = (np.arange(oversampling) + 0.5) * period / oversampling - 0.5 * period
     return (output_times[:, None] + sub[None, :]).reshape(-1)
 
 
 def average_windows(samples: np.ndarray, oversampling: int) -> np.ndarray:
-    """Mean over each output window: ``(K * n, ...)`` -> ``(K, ...)``."""
+    """Mean over each output window of ``oversampling`` n internal samples: ``samples``
+    ``(K * n, ...)`` -> ``(K, ...)``.
+    """
     return samples.reshape((-1, oversampling) + samples.shape[1:]).mean(axis=1)
 
 

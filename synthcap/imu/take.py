@@ -28,10 +28,27 @@ def simulate_take(
     tpose_seconds: float = 1.5,
     skip_frames: int = 0,
 ) -> tuple[ImuReadings, dict[str, Path]]:
-    """Simulate the take of motion ``source`` and write its files under ``out_dir``.
+    """Simulate the take of a motion file and write its TotalCapture IMU files and error plot.
 
     ``skip_frames`` drops leading frames first (1 for the synthetic T-pose frame of CMU BVH
     files); ``tpose_seconds`` of rest pose (plus a 0.5 s blend) are then prepended.
+
+    Args:
+        source: a motion file (any registered format).
+        out_dir: the output folder (created).
+        stem: the file-name stem, e.g. ``"s1_synthetic1"``.
+        config: an :class:`ImuConfig`, a preset name or a TOML path.
+        seed: the take's seed.
+        tpose_seconds: seconds of calibration T-pose prepended.
+        skip_frames: leading frames dropped, in [0, T - 1].
+
+    Returns:
+        ``(readings, paths)``: the readings and the files written (:func:`write_take`'s keys
+        plus ``"plot"``, ``<stem>_orientation_error.png``).
+
+    Raises:
+        ConfigError: ``skip_frames`` out of range, or a bad config.
+        MotionFormatError: the motion file cannot be read.
     """
     motion = load_motion(source)
     if not 0 <= skip_frames < motion.num_frames:
