@@ -120,8 +120,15 @@ class MatteCentring:
 
 
 def centres_from_roots(roots: np.ndarray, z: float | None = 1.0) -> np.ndarray:
-    """Ground-truth centring (explicit option): the root joint's ``(B, 3)`` positions, with
-    the height replaced by ``z`` metres (``None`` keeps the root's height)."""
+    """Ground-truth centring (an explicit option): the volume centres at the root joints.
+
+    Args:
+        roots: ``(B, 3)`` (or ``(3,)``) root positions, metres, world frame.
+        z: the centre height, metres; None keeps the root's height.
+
+    Returns:
+        ``(B, 3)`` float64 centres, metres, world frame.
+    """
     centres = np.array(roots, dtype=np.float64).reshape(-1, 3)
     if z is not None:
         centres[:, 2] = z

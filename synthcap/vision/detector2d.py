@@ -99,12 +99,20 @@ class Detections2D:
 
     @property
     def num_views(self) -> int:
+        """The number ``V`` of views."""
         return self.pixels.shape[0]
 
     def scaled(self, sx: float, sy: float) -> "Detections2D":
-        """The detections in an image resized by ``(sx, sy)``, the way :meth:`Camera.scaled`
-        maps pixels (edge coordinates scale: ``u' = (u + 0.5) sx - 0.5``); sigma scales by
-        the mean factor."""
+        """The detections in an image resized by ``(sx, sy)``, the way :meth:`Camera.scaled` maps
+        pixels (edge coordinates scale: ``u' = (u + 0.5) sx - 0.5``); sigma scales by the mean factor.
+
+        Args:
+            sx: new width / old width.
+            sy: new height / old height.
+
+        Returns:
+            A new :class:`Detections2D` (pixels and clutter moved, sigma float32 scaled).
+        """
         factor = np.array([sx, sy])
         pixels = (self.pixels + 0.5) * factor - 0.5
         clutter = self.clutter.copy()
@@ -132,15 +140,33 @@ class Detections2D:
 
 
 def detector_joints(config: DetectorConfig, joint_names: Sequence[str] = TC17) -> tuple[str, ...]:
-    """The joints of ``joint_names`` the detector reports (its preset's ``absent`` ones left out)."""
+    """The joints of ``joint_names`` (default TC17) the detector of ``config`` reports: its
+    preset's ``absent`` ones left out, order kept.
+    """
     return tuple(n for n in joint_names if n not in config.absent)
 
 
 # ----------------------------------------------------------------------- joints and segments
 def joint_positions(model: mujoco.MjModel, data: mujoco.MjData, site_names: Sequence[str], skeleton_names: Sequence[str],
                     joint_set: str = "tc17", prefix: str = "") -> np.ndarray:
-    """``(J, 3)`` world positions (m) of the evaluation joints of a posed humanoid, from its
-    joint sites (``Humanoid.site_names``, in skeleton order) through the skeleton's name table."""
+    """The world positions of the evaluation joints of a posed humanoid, from its joint sites
+    through the skeleton's name table.
+
+    Args:
+        model: the MuJoCo model.
+        data: its data after ``mj_forward`` (``site_xpos`` current).
+        site_names: the joint site of each skeleton joint (``Humanoid.site_names``, skeleton order).
+        skeleton_names: the rig's joint names (its name table is looked up from them).
+        joint_set: ``"tc21"`` / ``"tc17"`` / ``"tc16"``.
+        prefix: the sites' name prefix in the model (an attached humanoid's).
+
+    Returns:
+        ``(J, 3)`` metres, world frame (Z-up).
+
+    Raises:
+        ConfigError: the model lacks one of the sites.
+        NameTableError: the rig has no name table.
+    """
     idx = find_name_table(tuple(skeleton_names)).indices(tuple(skeleton_names), joint_set)
     ids = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, prefix + site_names[i]) for i in idx])
     if (ids < 0).any():
@@ -162,8 +188,18 @@ SEGMENT_NEIGHBOURS = _segment_neighbours()
 
 
 def joint_label_sets(joint_names: Sequence[str], segment_names: Sequence[str] = SEGMENTS) -> np.ndarray:
-    """``(J, L + 1)`` bool: which part labels (0 = background .. L) may cover joint j when it
-    is seen: its segment and the neighbouring ones."""
+    """Which part labels may cover a joint when it is seen: its segment and the neighbouring ones.
+
+    Args:
+        joint_names: ``J`` TC21 joint names.
+        segment_names: the ``L`` part labels 1..L of the label image, in order.
+
+    Returns:
+        ``(J, L + 1)`` bool (column 0: background, never True).
+
+    Raises:
+        ConfigError: a name is not a TC21 joint.
+    """
     table = np.zeros((len(joint_names), len(segment_names) + 1), bool)
     for j, name in enumerate(joint_names):
         if name not in TC21_SEGMENT:
@@ -177,8 +213,18 @@ def joint_label_sets(joint_names: Sequence[str], segment_names: Sequence[str] = 
 def occlusion_patches(pixels: np.ndarray, width: int, height: int,
                       radius: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The pixels the occlusion test looks at: the ``(2 radius + 1)^2`` patch around the
-    rounded projection of every joint, clipped to the image. ``pixels (V, J, 2)`` (u, v) ->
-    index arrays ``(view (V, 1, 1), row (V, J, P), col (V, J, P))`` into ``(V, H, W)`` images."""
+    rounded projection of every joint, clipped to the image.
+
+    Args:
+        pixels: ``(V, J, 2)`` (u, v) px, pixel-centre convention.
+        width: image width, px.
+        height: image height, px.
+        radius: the patch's half width, px.
+
+    Returns:
+        Index arrays ``(view (V, 1, 1), row (V, J, P), col (V, J, P))`` into ``(V, H, W)`` images,
+        P = (2 radius + 1)^2.
+    """
     off = np.arange(-radius, radius + 1)
     dv, du = np.meshgrid(off, off, indexing="ij")
     u = np.clip(np.rint(pixels[..., 0])[..., None].astype(int) + du.ravel(), 0, width - 1)  # (V, J, P)
@@ -189,10 +235,23 @@ def occlusion_patches(pixels: np.ndarray, width: int, height: int,
 def occlusion(pixels: np.ndarray, depth: np.ndarray, labels: np.ndarray, depth_image: np.ndarray | None,
               label_sets: np.ndarray, tolerance: float, radius: int = 1,
               patch_depth: np.ndarray | None = None) -> np.ndarray:
-    """``(V, J)`` bool: joint occluded (see the module docstring). ``pixels (V, J, 2)``, joint
-    camera depth ``(V, J)`` m, rendered ``labels``/``depth_image`` ``(V, H, W)``; instead of
-    the depth image, ``patch_depth (V, J, P)`` may give the rendered depth at the pixels of
-    :func:`occlusion_patches` only (what the renderer's ``depth_at`` reads back)."""
+    """Which joints are occluded (module docstring): fewer than half the patch's pixels show
+    one of the joint's labels or a surface no nearer than the joint (less ``tolerance``).
+
+    Args:
+        pixels: ``(V, J, 2)`` (u, v) px of the joints.
+        depth: ``(V, J)`` the joints' camera depth, metres (inf: behind the camera).
+        labels: ``(V, H, W)`` rendered part labels (0: background).
+        depth_image: ``(V, H, W)`` rendered camera depth, metres (unused with ``patch_depth``).
+        label_sets: ``(J, L + 1)`` bool (:func:`joint_label_sets`).
+        tolerance: metres a surface may lie in front of the joint and still count as its own.
+        radius: the patch's half width, px.
+        patch_depth: ``(V, J, P)`` the rendered depth at the pixels of :func:`occlusion_patches`
+            only (what the renderer's ``depth_at`` reads back), instead of ``depth_image``.
+
+    Returns:
+        ``(V, J)`` bool, True where occluded.
+    """
     V, H, W = labels.shape
     view, v, u = occlusion_patches(pixels, W, H, radius)
     lab = labels[view, v, u]
@@ -204,9 +263,20 @@ def occlusion(pixels: np.ndarray, depth: np.ndarray, labels: np.ndarray, depth_i
 
 def occlusion_probe_pixels(joints: np.ndarray, cameras: Sequence[Camera],
                            radius: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`occlusion_patches` of ``joints (J, 3)`` (world m) in ``cameras`` (at the image
-    size): the output pixels whose depth :func:`simulate_detections` needs, known before
-    rendering (``(view, row, col)``, each broadcast to ``(V, J, P)``)."""
+    """:func:`occlusion_patches` of 3D joints in the cameras (at the image size): the output
+    pixels whose depth :func:`simulate_detections` needs, known before rendering.
+
+    Args:
+        joints: ``(J, 3)`` world positions, metres.
+        cameras: ``V`` cameras, all of one image size.
+        radius: the patch's half width, px.
+
+    Returns:
+        ``(view, row, col)`` index arrays, each broadcast to ``(V, J, P)``.
+
+    Raises:
+        ConfigError: the cameras differ in image size.
+    """
     cams = CameraArray.from_cameras(list(cameras))
     _check_same_size(cams)
     pixels = cams.project(np.asarray(joints, dtype=np.float64)).pixels
@@ -232,17 +302,33 @@ def simulate_detections(
     patch_depth: np.ndarray | None = None,
     track: TrackFrame | None = None,
 ) -> Detections2D:
-    """Detect ``joints (J, 3)`` (world m) in every camera (at the rendered image size).
+    """Detect 3D joints in every camera (at the rendered image size), as a CNN 2D pose
+    detector would (module docstring).
 
-    ``labels``/``depth`` ``(V, H, W)``: the rendered part labels and depth, for occlusion;
-    without them no joint counts as occluded (and ``miss_occluded`` has no effect).
-    ``patch_depth (V, J, P)``: instead of ``depth``, the rendered depth at the pixels of
-    :func:`occlusion_probe_pixels` only (same result, no full depth image needed).
-    ``track``: this frame's share of the take's :class:`DetectorTrack` (``track.frame(t)``);
-    a preset with persistent errors and no track draws a one-frame track from ``rng``
-    (a frame with the right marginal statistics, nothing carried over).
+    Args:
+        joints: ``(J, 3)`` world positions, metres (Z-up), one per ``joint_names``.
+        cameras: the ``V`` cameras at the rendered image size.
+        config: the detector preset.
+        rng: the frame's draws.
+        labels: ``(V, H, W)`` rendered part labels, for occlusion; without them (and a depth)
+            no joint counts as occluded and ``miss_occluded`` has no effect.
+        depth: ``(V, H, W)`` rendered camera depth, metres.
+        joint_names: the ``J`` joints (TC21 names).
+        segment_names: the part labels 1..L of ``labels``.
+        patch_depth: ``(V, J, P)`` instead of ``depth``, the rendered depth at the pixels of
+            :func:`occlusion_probe_pixels` only (same result, no full depth image needed).
+        track: this frame's share of the take's :class:`DetectorTrack` (``track.frame(t)``);
+            a preset with persistent errors and no track draws a one-frame track from ``rng``
+            (a frame with the right marginal statistics, nothing carried over).
 
-    Returns the detections of the joints the detector has (:func:`detector_joints`).
+    Returns:
+        The :class:`Detections2D` of the joints the detector has (:func:`detector_joints`):
+        pixels (u, v) px, confidence float32, sigma px, and the simulation truth.
+
+    Raises:
+        InputFormatError: ``joints``, ``labels``, ``depth`` or ``patch_depth`` have the wrong
+            shape, or the images are not at the cameras' size.
+        ConfigError: a joint is not a TC21 joint.
     """
     joint_names = tuple(joint_names)
     joints = np.asarray(joints, dtype=np.float64)
@@ -405,8 +491,19 @@ def _sigmas(detections: Detections2D, sigma: float | np.ndarray | None) -> np.nd
 
 
 def peaks(detections: Detections2D, sigma: float | np.ndarray | None = None) -> Iterator[tuple[int, int, float, float, float, float]]:
-    """Every peak ``(view, joint, u, v, sigma_px, amplitude)``: detections, then clutter (its
-    width is the joint's sigma in that view)."""
+    """Every peak of the belief maps: detections, then clutter (its width is the joint's sigma
+    in that view).
+
+    Args:
+        detections: one frame's detections.
+        sigma: px, scalar or ``(V, J)``; None: the detections' own.
+
+    Yields:
+        ``(view, joint, u, v, sigma_px, amplitude)``, u / v px, amplitude the confidence.
+
+    Raises:
+        ConfigError: no ``sigma`` given and none carried, or a sigma <= 0.
+    """
     for row in zip(*(a.tolist() for a in _peak_arrays(detections, sigma))):
         yield row
 
@@ -425,17 +522,40 @@ def _peak_arrays(detections: Detections2D, sigma: float | np.ndarray | None) -> 
 
 
 def gaussian_window(u: float, v: float, sigma: float, width: int, height: int) -> tuple[slice, slice, np.ndarray] | None:
-    """The Gaussian ``exp(-d^2 / 2 sigma^2)`` at ``(u, v)`` on the pixels within TRUNCATE sigma:
-    ``(rows, cols, patch)``, or None when the window misses the image."""
+    """The Gaussian ``exp(-d^2 / 2 sigma^2)`` at ``(u, v)`` on the pixels within ``TRUNCATE`` sigma.
+
+    Args:
+        u: centre column, px (pixel-centre convention).
+        v: centre row, px.
+        sigma: width, px.
+        width: image width, px.
+        height: image height, px.
+
+    Returns:
+        ``(rows, cols, patch)``: the window's slices and its float32 values, or None when the
+        window misses the image.
+    """
     windows = list(_windows(np.array([u], float), np.array([v], float), np.array([sigma], float), width, height))
     return windows[0][1:] if windows else None
 
 
 def gaussian_windows(detections: Detections2D, width: int, height: int, sigma: float | np.ndarray | None = None,
                      ) -> Iterator[tuple[int, int, slice, slice, np.ndarray, np.float32]]:
-    """:func:`gaussian_window` of every peak of :func:`peaks`, in the same order, as
-    ``(view, joint, rows, cols, patch, amplitude)`` (peaks whose window misses the image are
-    left out), with the Gaussians' factors evaluated for all peaks at once."""
+    """:func:`gaussian_window` of every peak of :func:`peaks`, in the same order (peaks whose
+    window misses the image are left out), the Gaussians' factors evaluated for all peaks at once.
+
+    Args:
+        detections: one frame's detections.
+        width: image width, px.
+        height: image height, px.
+        sigma: px, scalar or ``(V, J)``; None: the detections' own.
+
+    Yields:
+        ``(view, joint, rows, cols, patch, amplitude)``.
+
+    Raises:
+        ConfigError: no ``sigma`` given and none carried, or a sigma <= 0.
+    """
     view, joint, u, v, sd, amp = _peak_arrays(detections, sigma)
     for i, rows, cols, patch in _windows(u, v, sd, width, height):
         yield int(view[i]), int(joint[i]), rows, cols, patch, amp[i]
@@ -468,9 +588,20 @@ def _gaussian_factors(lo: np.ndarray, hi: np.ndarray, centre: np.ndarray, k: np.
 
 
 def belief_maps(detections: Detections2D, width: int, height: int, sigma: float | np.ndarray | None = None) -> np.ndarray:
-    """``(V, J, H, W)`` float32 belief maps: per peak a Gaussian of amplitude = confidence
-    (the maximum where peaks overlap). ``sigma``: px, scalar or ``(V, J)``; default the
-    detections' own."""
+    """Belief maps: per peak a Gaussian of amplitude = confidence (the maximum where peaks overlap).
+
+    Args:
+        detections: one frame's detections (``V`` views, ``J`` joints).
+        width: map width, px.
+        height: map height, px.
+        sigma: px, scalar or ``(V, J)``; None: the detections' own.
+
+    Returns:
+        ``(V, J, H, W)`` float32 in [0, 1].
+
+    Raises:
+        ConfigError: no ``sigma`` given and none carried, or a sigma <= 0.
+    """
     V, J = detections.confidence.shape
     maps = np.zeros((V, J, height, width), np.float32)
     for v, j, rows, cols, patch, amp in gaussian_windows(detections, width, height, sigma):

@@ -139,9 +139,18 @@ def body_frames(joints: np.ndarray, joint_names: Sequence[str]) -> np.ndarray:
 
 
 def performer_offsets(config: DetectorConfig, joint_names: Sequence[str], rng: np.random.Generator) -> np.ndarray:
-    """``(J, 3)`` this performer's keypoint offsets (m, body frame ``(out, forward, up)``): the
-    preset's mean per kind plus one ``performer_sd`` draw per kind and component (both sides
-    alike); elbow and wrist keep their along-bone component only."""
+    """This performer's keypoint offsets: the preset's mean per kind plus one ``performer_sd``
+    draw per kind and component (both sides alike); elbow and wrist keep their along-bone
+    component only.
+
+    Args:
+        config: the detector preset (``offsets`` per joint kind and ``performer_sd``, mm).
+        joint_names: the ``J`` TC21 joints.
+        rng: the draws (``(kinds, 3)`` normals when ``performer_sd`` > 0).
+
+    Returns:
+        ``(J, 3)`` metres, body frame ``(out, forward, up)`` (:func:`body_frames`).
+    """
     o = config.offsets
     kinds = o.kinds()
     spread = rng.normal(0.0, o.performer_sd, (len(kinds), 3)) if o.performer_sd > 0 else np.zeros((len(kinds), 3))
@@ -157,10 +166,20 @@ def performer_offsets(config: DetectorConfig, joint_names: Sequence[str], rng: n
 # ----------------------------------------------------------------------- random processes
 def markov_runs(onset: np.ndarray | float, mean_frames: float, shape: tuple[int, ...], num_frames: int,
                 rng: np.random.Generator) -> np.ndarray:
-    """``(T, *shape)`` bool states of independent two-state Markov chains: off -> on with
-    probability ``onset`` per frame (a scalar or ``(T, *shape)``), on -> off with
-    ``1 / mean_frames`` (runs are geometric with mean ``mean_frames``); frame 0 drawn from
-    the stationary distribution of frame 0's onset."""
+    """Independent two-state Markov chains: off -> on with probability ``onset`` per frame,
+    on -> off with ``1 / mean_frames`` (runs are geometric with mean ``mean_frames``); frame 0
+    drawn from the stationary distribution of frame 0's onset.
+
+    Args:
+        onset: per-frame probability, a scalar or ``(T, *shape)``.
+        mean_frames: the mean run length, frames (>= 1).
+        shape: the shape of each frame's states.
+        num_frames: ``T``.
+        rng: the draws.
+
+    Returns:
+        ``(T, *shape)`` bool.
+    """
     onset = np.broadcast_to(np.asarray(onset, dtype=np.float64), (num_frames,) + shape)
     p_off = 1.0 / mean_frames
     u = rng.random((num_frames,) + shape)
@@ -178,8 +197,19 @@ def markov_runs(onset: np.ndarray | float, mean_frames: float, shape: tuple[int,
 
 def ou_process(num_frames: int, shape: tuple[int, ...], sd: float, correlation_frames: float,
                rng: np.random.Generator) -> np.ndarray:
-    """``(T, *shape)`` float64 stationary Ornstein-Uhlenbeck samples: lag-k autocorrelation
-    ``exp(-k / correlation_frames)``, standard deviation ``sd``."""
+    """Stationary Ornstein-Uhlenbeck samples: lag-k autocorrelation
+    ``exp(-k / correlation_frames)``, standard deviation ``sd``.
+
+    Args:
+        num_frames: ``T``.
+        shape: the shape of each frame's sample.
+        sd: the stationary standard deviation.
+        correlation_frames: the correlation time, frames.
+        rng: the draws.
+
+    Returns:
+        ``(T, *shape)`` float64.
+    """
     a = float(np.exp(-1.0 / correlation_frames))
     eps = rng.standard_normal((num_frames,) + shape)
     before = rng.standard_normal((1,) + shape) * sd  # the state before frame 0, stationary
@@ -190,8 +220,9 @@ def ou_process(num_frames: int, shape: tuple[int, ...], sd: float, correlation_f
 
 
 def run_lengths(states: np.ndarray) -> np.ndarray:
-    """Lengths (frames) of the runs of True along axis 0 of ``states (T, ...)``, runs cut by
-    the ends of the take included."""
+    """The lengths, frames, of the runs of True along axis 0 of ``states`` ``(T, ...)``, runs cut
+    by the ends of the take included; ``(R,)`` int.
+    """
     s = np.asarray(states, bool).reshape(len(states), -1)
     padded = np.concatenate([np.zeros((1, s.shape[1]), bool), s, np.zeros((1, s.shape[1]), bool)])
     d = np.diff(padded.astype(np.int8), axis=0)
@@ -253,6 +284,11 @@ class DetectorTrack:
     lures: LureEvents
 
     def frame(self, t: int) -> TrackFrame:
+        """The persistent detector state of frame ``t`` (0 <= t < T), lures active there included.
+
+        Raises:
+            IndexError: ``t`` is outside the track.
+        """
         if not 0 <= t < self.num_frames:
             raise IndexError(f"detector track has {self.num_frames} frames, asked for frame {t}")
         pick = lambda a: None if a is None else a[t]  # noqa: E731
@@ -264,8 +300,20 @@ class DetectorTrack:
 
 
 def facing_cosine(joints: np.ndarray, joint_names: Sequence[str], cameras: Sequence[Camera]) -> np.ndarray:
-    """``(T, V)`` cosine between the trunk's forward direction and the horizontal direction
-    from each camera to the Hips: +1 when the camera sees the performer's back, -1 the front."""
+    """The cosine between the trunk's forward direction and the horizontal direction from each
+    camera to the Hips: +1 when the camera sees the performer's back, -1 the front.
+
+    Args:
+        joints: ``(T, J, 3)`` world positions, metres.
+        joint_names: the ``J`` TC21 names (those :func:`body_frames` needs).
+        cameras: the ``V`` cameras.
+
+    Returns:
+        ``(T, V)`` float64.
+
+    Raises:
+        ConfigError: a joint the body frames need is missing.
+    """
     frames = body_frames(joints, joint_names)
     forward = frames[:, list(joint_names).index("Hips"), :, 1]  # (T, 3)
     hips = np.nan_to_num(np.asarray(joints, float)[:, list(joint_names).index("Hips")])

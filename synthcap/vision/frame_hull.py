@@ -43,7 +43,9 @@ class FrameHull:
         return result.occupancy[0], np.asarray(result.centres[0].cpu(), np.float64)
 
     def of_sample(self, sample) -> tuple[np.ndarray, np.ndarray]:
-        """The volume ``(1 + C, X, Y, Z)`` as numpy float32 and its centre, for a
-        :class:`~synthcap.data.sample.Sample` (what take writers store)."""
+        """The volume and its centre for ``sample``, a :class:`~synthcap.data.sample.Sample` (what
+        take writers store): ``(1 + C, X, Y, Z)`` numpy float32 occupancy and the ``(3,)`` centre,
+        world metres.
+        """
         volume, centre = self(sample.mattes, sample.semantic)
         return volume.cpu().numpy(), centre

@@ -50,15 +50,17 @@ _NEIGHBOURS = np.stack(np.meshgrid(*[np.arange(-1, 2)] * 3, indexing="ij"), -1).
 
 
 def views_with_foreground(mattes: np.ndarray) -> np.ndarray:
-    """``(..., V)`` bool: the views of ``mattes (..., V, H, W)`` in [0, 1] that show any
-    foreground (a value >= :data:`FOREGROUND`)."""
+    """``(..., V)`` bool: the views of ``mattes`` ``(..., V, H, W)`` in [0, 1] that show any
+    foreground (a value >= :data:`FOREGROUND`).
+    """
     m = np.asarray(mattes, np.float32)
     return m.reshape(m.shape[:-2] + (-1,)).max(axis=-1) >= FOREGROUND
 
 
 def hull_support(occupancy: torch.Tensor | np.ndarray, joints: torch.Tensor | np.ndarray,
                  grid: VoxelGrid | None = None, views: np.ndarray | None = None) -> np.ndarray:
-    """Support ``(B, J)`` float32 in [0, 1] of estimated joints by their volumes.
+    """Support of estimated joints by their volumes: the largest occupancy in the 3 x 3 x 3
+    voxels around each joint, the joints placed so that their mean sits at the volume's centroid.
 
     Args:
         occupancy: ``(B, X, Y, Z)`` matte-channel occupancy of each frame's PVH.
@@ -68,6 +70,12 @@ def hull_support(occupancy: torch.Tensor | np.ndarray, joints: torch.Tensor | np
         views: ``(B, V)`` bool, the views whose mattes made the volume and show foreground
             (:func:`views_with_foreground`); a frame with one that does not supports nothing.
             None: not checked.
+
+    Returns:
+        ``(B, J)`` float32 in [0, 1] (0 for an empty volume).
+
+    Raises:
+        ValueError: the shapes do not match ``(B, *grid.shape)`` and ``(B, J, 3)``.
     """
     grid = grid if grid is not None else VoxelGrid()
     occ = torch.as_tensor(occupancy).detach().cpu().float()
@@ -93,18 +101,27 @@ def hull_support(occupancy: torch.Tensor | np.ndarray, joints: torch.Tensor | np
 
 
 def vision_trust(support: np.ndarray, threshold: float = SUPPORT_THRESHOLD) -> JointTrust:
-    """The trust of joints whose :func:`hull_support` is ``support (B, J)``."""
+    """The trust of joints whose :func:`hull_support` is ``support`` ``(B, J)``: valid where the
+    support reaches ``threshold``, confidence the support itself.
+    """
     support = np.asarray(support, np.float32)
     return JointTrust(support >= threshold, support)
 
 
 def point_hull(mattes: np.ndarray, cameras: Sequence[Camera] | CameraArray, points: np.ndarray,
                min_views: int = 2) -> tuple[np.ndarray, np.ndarray]:
-    """Whether world ``points (J, 3)`` lie in the hull of ``mattes (V, H, W)`` in [0, 1].
+    """Whether world points lie in the visual hull of the mattes.
 
-    Returns ``(J,)`` bool (in the hull: at least ``min_views`` views see the point and every
-    one that does shows foreground, >= :data:`FOREGROUND`, within a pixel of its projection)
-    and ``(J,)`` int, the number of views showing it as foreground.
+    Args:
+        mattes: ``(V, H, W)`` in [0, 1].
+        cameras: the ``V`` cameras at the mattes' size.
+        points: ``(J, 3)`` world positions, metres.
+        min_views: the fewest views that must see a point.
+
+    Returns:
+        ``(inside, count)``: ``(J,)`` bool, in the hull (at least ``min_views`` views see the
+        point and every one that does shows foreground, >= :data:`FOREGROUND`, within a pixel
+        of its projection), and ``(J,)`` int, the number of views showing it as foreground.
     """
     cams = cameras if isinstance(cameras, CameraArray) else CameraArray.from_cameras(list(cameras))
     mattes = np.asarray(mattes, np.float32)
