@@ -96,6 +96,7 @@ class ExposureConfig:
 
     @property
     def active(self) -> bool:
+        """Whether the exposure differs from the plate's at all."""
         return self.gain != 1.0 or self.gain_jitter > 0 or self.offset != 0.0
 
 
@@ -176,7 +177,21 @@ def _ellipse_blob(shape: tuple[int, int], centre: np.ndarray, radii: np.ndarray,
 
 
 def shadow_mask(cameras: Sequence[Camera], feet: np.ndarray, config: ShadowConfig, shape: tuple[int, int]) -> np.ndarray:
-    """``(V, H, W)`` float32 in [0, 1]: the feet's floor shadows (see ShadowConfig) per view."""
+    """The feet's floor shadows (see :class:`ShadowConfig`) in every view, edges soft over
+    ``config.softness`` px.
+
+    Args:
+        cameras: the ``V`` cameras, at the image size.
+        feet: ``(F, 3)`` world foot positions, metres (the shadows lie on z = 0).
+        config: the shadow's size (m), direction (world x, y) and softness (px).
+        shape: the image size ``(H, W)``, px.
+
+    Returns:
+        ``(V, H, W)`` float32 in [0, 1].
+
+    Raises:
+        ConfigError: a camera is not at the image size.
+    """
     bad = [c.name for c in cameras if (c.height, c.width) != tuple(shape)]
     if bad:
         raise ConfigError(f"shadow: cameras {bad} are not at the image size {shape[1]}x{shape[0]} (use Camera.scaled)")
@@ -202,14 +217,16 @@ def shadow_mask(cameras: Sequence[Camera], feet: np.ndarray, config: ShadowConfi
 
 
 def shift_image(image: np.ndarray, dx: float, dy: float) -> np.ndarray:
-    """``image`` moved by ``(dx, dy)`` px (bilinear, edges replicated)."""
+    """``image`` ``(H, W, ...)`` moved by ``(dx, dy)`` px (bilinear, edges replicated), same shape and dtype."""
     M = np.float32([[1, 0, dx], [0, 1, dy]])
     H, W = image.shape[:2]
     return cv2.warpAffine(image, M, (W, H), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
 def exposed(rgb: np.ndarray, gain: float, offset: float) -> np.ndarray:
-    """``gain rgb + offset`` (offset in [0, 1] units), clipped, in ``rgb``'s dtype."""
+    """``gain rgb + offset`` clipped, in ``rgb``'s dtype: ``rgb`` uint8 (0-255) or float in
+    [0, 1], ``offset`` in [0, 1] units either way.
+    """
     if rgb.dtype == np.uint8:
         return np.clip(rgb.astype(np.float32) * gain + 255.0 * offset, 0, 255).round().astype(np.uint8)
     return np.clip(rgb * gain + offset, 0.0, 1.0).astype(rgb.dtype)
@@ -225,7 +242,20 @@ def _shifts(c: MovingBackgroundConfig, views: int, rng: np.random.Generator) -> 
 
 # ----------------------------------------------------------------------- matte faults
 def holes_fault(matte: np.ndarray, context: FaultContext, rng: np.random.Generator, c: HolesConfig) -> np.ndarray:
-    """Random elliptic holes inside the body and faded segments (see HolesConfig)."""
+    """Random elliptic holes inside the body and faded segments (see :class:`HolesConfig`).
+
+    Args:
+        matte: ``(V, H, W)`` float32 in [0, 1].
+        context: ``labels`` (and ``segment_names``) when segments fade.
+        rng: the draws.
+        c: blobs per view, radii (px), depth, faded segments.
+
+    Returns:
+        ``(V, H, W)`` float32, a copy.
+
+    Raises:
+        ConfigError: segments fade without ``context.labels``, or a segment name is unknown.
+    """
     out = matte.copy()
     if c.segments and c.segment_fade > 0:
         labels = _need(context, "labels", "holes")
@@ -245,26 +275,75 @@ def holes_fault(matte: np.ndarray, context: FaultContext, rng: np.random.Generat
 
 
 def shadow_fault(matte: np.ndarray, context: FaultContext, rng: np.random.Generator, c: ShadowConfig) -> np.ndarray:
-    """Foot shadows counted as foreground with occupancy ``strength``."""
+    """Foot shadows counted as foreground with occupancy ``c.strength`` (:func:`shadow_mask`).
+
+    Args:
+        matte: ``(V, H, W)`` float32 in [0, 1].
+        context: needs ``cameras`` and ``feet``.
+        rng: unused (the shadow is deterministic).
+        c: the shadow.
+
+    Returns:
+        ``(V, H, W)`` float32.
+
+    Raises:
+        ConfigError: ``context.cameras`` or ``context.feet`` missing, or a camera not at the image size.
+    """
     mask = shadow_mask(_need(context, "cameras", "shadow"), _need(context, "feet", "shadow"), c, matte.shape[1:])
     return np.maximum(matte, np.float32(c.strength) * mask)
 
 
 def moving_background_fault(matte: np.ndarray, context: FaultContext, rng: np.random.Generator, c: MovingBackgroundConfig) -> np.ndarray:
-    """Adds the subtraction matte of the shifted plate against the plate (textured edges light up)."""
+    """Adds the subtraction matte of the shifted plate against the plate (textured edges light up).
+
+    Args:
+        matte: ``(V, H, W)`` float32 in [0, 1].
+        context: needs ``plate`` ``(V, H, W, 3)``.
+        rng: the per-view shifts.
+        c: the shift's sd, px.
+
+    Returns:
+        ``(V, H, W)`` float32.
+
+    Raises:
+        ConfigError: ``context.plate`` missing.
+    """
     plate = _need(context, "plate", "moving_background")
     moved = np.stack([shift_image(p, dx, dy) for p, (dx, dy) in zip(plate, _shifts(c, len(plate), rng))])
     return np.maximum(matte, background_subtraction_matte(moved, plate))
 
 
 def exposure_fault(matte: np.ndarray, context: FaultContext, rng: np.random.Generator, c: ExposureConfig) -> np.ndarray:
-    """Adds the subtraction matte of the re-exposed plate against the plate."""
+    """Adds the subtraction matte of the re-exposed plate against the plate.
+
+    Args:
+        matte: ``(V, H, W)`` float32 in [0, 1].
+        context: needs ``plate`` ``(V, H, W, 3)``.
+        rng: the frame's gain draw.
+        c: gain, its log-normal jitter, offset.
+
+    Returns:
+        ``(V, H, W)`` float32.
+
+    Raises:
+        ConfigError: ``context.plate`` missing.
+    """
     plate = _need(context, "plate", "exposure")
     return np.maximum(matte, background_subtraction_matte(exposed(plate, _frame_gain(c, rng), c.offset), plate))
 
 
 def crop_fault(matte: np.ndarray, context: FaultContext, rng: np.random.Generator, c: CropConfig) -> np.ndarray:
-    """Cuts one side of the person off in randomly chosen views (see CropConfig)."""
+    """Cuts one side of the person off in randomly chosen views (see :class:`CropConfig`).
+
+    Args:
+        matte: ``(V, H, W)`` float32 in [0, 1].
+        context: unused.
+        rng: per view, the choice, the side and the fraction.
+        c: probability per view and the largest fraction cut.
+
+    Returns:
+        ``(V, H, W)`` float32, a copy.
+    """
     out = matte.copy()
     for v in range(out.shape[0]):
         if rng.random() >= c.probability:
@@ -290,12 +369,22 @@ def crop_fault(matte: np.ndarray, context: FaultContext, rng: np.random.Generato
 
 
 def blur_fault(matte: np.ndarray, context: FaultContext, rng: np.random.Generator, c: BlurConfig) -> np.ndarray:
-    """Gaussian blur of every view."""
+    """Gaussian blur of every view of ``matte`` ``(V, H, W)`` by ``c.sigma`` px (``context`` and ``rng`` unused)."""
     return np.stack([cv2.GaussianBlur(m, (0, 0), c.sigma) for m in matte])
 
 
 def salt_fault(matte: np.ndarray, context: FaultContext, rng: np.random.Generator, c: SaltConfig) -> np.ndarray:
-    """Sets a ``salt`` fraction of pixels to 1 and a ``pepper`` fraction to 0 (disjoint)."""
+    """Sets a ``salt`` fraction of pixels to 1 and a ``pepper`` fraction to 0 (disjoint).
+
+    Args:
+        matte: ``(V, H, W)`` float32 in [0, 1].
+        context: unused.
+        rng: one float32 uniform per pixel.
+        c: the two fractions.
+
+    Returns:
+        ``(V, H, W)`` float32, a copy.
+    """
     out = matte.copy()
     u = rng.random(matte.shape, dtype=np.float32)  # float32 draws: half the time of float64
     out[u < c.salt] = 1.0
@@ -326,7 +415,20 @@ def _bind(fn: Callable, sub: Any) -> MatteFault:
 
 
 def apply_faults(matte: np.ndarray, config: MatteFaultConfig, rng: np.random.Generator, context: FaultContext = FaultContext()) -> np.ndarray:
-    """Run the enabled matte faults on ``matte (V, H, W)`` (or ``(H, W)``); float32 in [0, 1]."""
+    """Run the enabled matte faults (:func:`enabled_matte_faults`, in that order).
+
+    Args:
+        matte: ``(V, H, W)`` or ``(H, W)`` in [0, 1].
+        config: the faults.
+        rng: the draws, shared by the faults in order.
+        context: what the faults need besides the matte (:class:`FaultContext`).
+
+    Returns:
+        float32 in [0, 1], ``matte``'s shape.
+
+    Raises:
+        ConfigError: a fault's context is missing.
+    """
     single = matte.ndim == 2
     out = np.asarray(matte, dtype=np.float32)[None] if single else np.asarray(matte, dtype=np.float32)
     for _, fault in enabled_matte_faults(config):
@@ -337,10 +439,23 @@ def apply_faults(matte: np.ndarray, config: MatteFaultConfig, rng: np.random.Gen
 
 # ----------------------------------------------------------------------- frame faults
 def apply_frame_faults(rgb: np.ndarray, config: MatteFaultConfig, rng: np.random.Generator, context: FaultContext) -> np.ndarray:
-    """Physical faults on the rendered RGB ``(V, H, W, 3)`` uint8 before background subtraction:
-    shadow darkening of the background (needs context cameras, feet, matte), moving
-    background (needs context plate and matte: the person stays, the background moves),
-    exposure change (the whole frame; the plate stays as it was taken)."""
+    """Physical faults on the rendered RGB before background subtraction: shadow darkening of
+    the background (needs context cameras, feet, matte), moving background (needs context
+    plate and matte: the person stays, the background moves), exposure change (the whole
+    frame; the plate stays as it was taken).
+
+    Args:
+        rgb: ``(V, H, W, 3)`` uint8.
+        config: the faults.
+        rng: the draws (shifts, then the gain).
+        context: ``cameras``, ``feet``, ``matte`` ``(V, H, W)`` in [0, 1], ``plate`` ``(V, H, W, 3)`` uint8.
+
+    Returns:
+        ``(V, H, W, 3)`` uint8.
+
+    Raises:
+        ConfigError: a fault's context is missing.
+    """
     out = rgb.copy()
     c = config
     if c.shadow.darkness > 0:
@@ -367,7 +482,19 @@ def _check_holes(holes: HolesConfig, source: str) -> None:
 
 
 def fault_config_from_dict(data: dict[str, Any], source: str = "<dict>") -> MatteFaultConfig:
-    """Build a MatteFaultConfig from a parsed TOML table (``name`` plus one table per section)."""
+    """Build a :class:`MatteFaultConfig` from a parsed TOML table (``name`` plus one table per section).
+
+    Args:
+        data: the table; ``name`` defaults to the stem of ``source``.
+        source: where it came from, for error messages.
+
+    Returns:
+        The validated config.
+
+    Raises:
+        ConfigError: an unknown key or section, a value out of its bounds, bad hole radii or
+            an unknown segment; the message names ``source``.
+    """
     table = {"name": Path(source).stem, **data} if isinstance(data, dict) else data
     config = from_table(MatteFaultConfig, table, source)
     _check_holes(config.holes, source)
@@ -380,7 +507,17 @@ def available_fault_presets() -> tuple[str, ...]:
 
 
 def load_fault_config(name_or_path: str | Path) -> MatteFaultConfig:
-    """A shipped preset by name or a TOML file by path."""
+    """A shipped preset (``sim_assets/vision``) by name or a TOML file by path.
+
+    Args:
+        name_or_path: a preset name (``clean``, ``studio``, ``harsh``, ...) or a ``.toml`` path.
+
+    Returns:
+        The validated :class:`MatteFaultConfig`.
+
+    Raises:
+        ConfigError: an unknown preset name, a missing or malformed file, or an invalid table.
+    """
     path = Path(name_or_path)
     if path.suffix != ".toml":
         path = asset_dir("vision") / f"{name_or_path}.toml"

@@ -66,7 +66,18 @@ class SubtractionConfig:
 
 
 def as_float_rgb(image: np.ndarray, what: str = "image") -> np.ndarray:
-    """``(..., H, W, 3)`` uint8 or float in [0, 1] -> float32 in [0, 1] (InputFormatError otherwise)."""
+    """An RGB image as float32 in [0, 1].
+
+    Args:
+        image: ``(..., H, W, 3)`` uint8 (0-255) or float in [0, 1] (clipped).
+        what: the image's name in error messages.
+
+    Returns:
+        ``(..., H, W, 3)`` float32.
+
+    Raises:
+        InputFormatError: not RGB, neither uint8 nor float, or non-finite values.
+    """
     image = np.asarray(image)
     if image.ndim < 3 or image.shape[-1] != 3:
         raise InputFormatError(f"{what} must be RGB with shape (..., H, W, 3), got {image.shape}")
@@ -81,7 +92,15 @@ def as_float_rgb(image: np.ndarray, what: str = "image") -> np.ndarray:
 
 
 def hsv_cone(rgb: np.ndarray, value_weight: float = 1.0) -> np.ndarray:
-    """Float RGB ``(H, W, 3)`` in [0, 1] -> HSV-cone features ``(H, W, 3)`` (see module doc)."""
+    """HSV-cone features (module docstring): chroma cos / sin of the hue, and the weighted value.
+
+    Args:
+        rgb: ``(H, W, 3)`` float RGB in [0, 1].
+        value_weight: the value channel's weight against the chroma's.
+
+    Returns:
+        ``(H, W, 3)`` float32.
+    """
     hsv = cv2.cvtColor(np.ascontiguousarray(rgb, dtype=np.float32), cv2.COLOR_RGB2HSV)
     hue = np.deg2rad(hsv[..., 0])
     chroma = hsv[..., 1] * hsv[..., 2]
@@ -93,7 +112,9 @@ def _disk(radius: int) -> np.ndarray:
 
 
 def morphological_cleanup(matte: np.ndarray, open_radius: int, close_radius: int) -> np.ndarray:
-    """Grey-level opening (``open_radius`` px) then closing (``close_radius`` px) of ``(H, W)``."""
+    """Grey-level opening then closing of a matte ``(H, W)`` float32, with disks of
+    ``open_radius`` and ``close_radius`` px (0: that step skipped).
+    """
     if open_radius > 0:
         matte = cv2.morphologyEx(matte, cv2.MORPH_OPEN, _disk(open_radius))
     if close_radius > 0:
@@ -122,10 +143,21 @@ def background_subtraction_matte(
     softness: float | None = None,
     config: SubtractionConfig = SubtractionConfig(),
 ) -> np.ndarray:
-    """Soft foreground matte of ``frame_rgb`` against ``clean_plate_rgb`` (see the module doc).
+    """Soft foreground matte of frames against a clean plate (module docstring).
 
-    ``threshold`` / ``softness`` override the config's. Frames ``(..., H, W, 3)``; the plate is
-    ``(H, W, 3)`` or the same shape as the frames. Returns float32 ``(..., H, W)`` in [0, 1].
+    Args:
+        frame_rgb: ``(..., H, W, 3)`` uint8 or float in [0, 1].
+        clean_plate_rgb: ``(H, W, 3)`` or the frames' shape, uint8 or float in [0, 1].
+        threshold: overrides ``config.threshold`` (HSV-cone distance).
+        softness: overrides ``config.softness`` (0: a hard threshold).
+        config: the subtraction's settings.
+
+    Returns:
+        ``(..., H, W)`` float32 in [0, 1].
+
+    Raises:
+        InputFormatError: the images are not RGB, not uint8 / float, non-finite, or the
+            plate's shape does not fit the frames.
     """
     if threshold is not None or softness is not None:
         config = SubtractionConfig(
@@ -150,7 +182,19 @@ def median_clean_plate(frames: Iterable[np.ndarray], stride: int = 1, max_sample
     Streams: every ``stride``-th frame is kept, at most ``max_samples`` at a time; when the
     sample is full every other kept frame is dropped and the stride doubles, so the frames
     used stay spread evenly over the whole video without knowing its length (memory:
-    ``max_samples`` frames). Deterministic. Returns ``(H, W, 3)`` of the frames' dtype.
+    ``max_samples`` frames). Deterministic.
+
+    Args:
+        frames: ``(H, W, 3)`` frames, any dtype, one shape.
+        stride: keep every ``stride``-th frame to begin with (>= 1).
+        max_samples: the most frames held (>= 1).
+
+    Returns:
+        ``(H, W, 3)`` in the frames' dtype.
+
+    Raises:
+        ConfigError: ``stride`` or ``max_samples`` below 1.
+        InputFormatError: no frames, a frame not ``(H, W, 3)``, or frames of different shapes.
     """
     if stride < 1 or max_samples < 1:
         raise ConfigError(f"median_clean_plate: stride and max_samples must be >= 1, got {stride}, {max_samples}")

@@ -58,17 +58,51 @@ def _random_colour(rng: np.random.Generator) -> tuple[float, float, float, float
 
 
 def box_prop(name: str, xy: Sequence[float], size: Sequence[float], yaw: float = 0.0, rgba=(0.55, 0.4, 0.3, 1.0)) -> tuple[Prop, ...]:
-    """A box of half-extents ``size`` (x, y, z, m) standing on the floor at ``xy``."""
+    """A box standing on the floor.
+
+    Args:
+        name: the prop's name (unique in the scene).
+        xy: ``(2,)`` world x, y of its centre, metres.
+        size: ``(3,)`` half-extents x, y, z, metres (it stands ``2 size[2]`` tall).
+        yaw: rotation about world Z, radians.
+        rgba: colour, each in [0, 1].
+
+    Returns:
+        One :class:`Prop`.
+    """
     return (Prop(name, "box", tuple(map(float, size)), (float(xy[0]), float(xy[1]), float(size[2])), tuple(rgba), (0.0, 0.0, yaw)),)
 
 
 def pole_prop(name: str, xy: Sequence[float], radius: float = 0.06, height: float = 2.2, rgba=(0.7, 0.7, 0.72, 1.0)) -> tuple[Prop, ...]:
-    """A vertical cylinder (pole, pillar) of ``radius`` and ``height`` (m) on the floor at ``xy``."""
+    """A vertical cylinder (pole, pillar) standing on the floor.
+
+    Args:
+        name: the prop's name.
+        xy: ``(2,)`` world x, y of its axis, metres.
+        radius: metres.
+        height: metres.
+        rgba: colour, each in [0, 1].
+
+    Returns:
+        One :class:`Prop`.
+    """
     return (Prop(name, "cylinder", (radius, height / 2), (float(xy[0]), float(xy[1]), height / 2), tuple(rgba)),)
 
 
 def table_props(name: str, xy: Sequence[float], yaw: float = 0.0, top=(0.6, 0.4), height: float = 0.75, rgba=(0.45, 0.3, 0.2, 1.0)) -> tuple[Prop, ...]:
-    """A table: a 4 cm top of half-extents ``top`` (m) at ``height`` on four legs."""
+    """A table: a 4 cm top on four legs.
+
+    Args:
+        name: the name stem (``<name>_top``, ``<name>_leg0`` ...).
+        xy: ``(2,)`` world x, y of its centre, metres.
+        yaw: rotation about world Z, radians.
+        top: the top's half-extents x, y, metres.
+        height: the top's upper surface above the floor, metres.
+        rgba: colour, each in [0, 1].
+
+    Returns:
+        Five :class:`Prop` (top and legs).
+    """
     c, s = np.cos(yaw), np.sin(yaw)
     rot = np.array([[c, -s], [s, c]])
     parts = [Prop(f"{name}_top", "box", (top[0], top[1], 0.02), (float(xy[0]), float(xy[1]), height - 0.02), tuple(rgba), (0.0, 0.0, yaw))]
@@ -79,7 +113,18 @@ def table_props(name: str, xy: Sequence[float], yaw: float = 0.0, top=(0.6, 0.4)
 
 
 def person_props(name: str, xy: Sequence[float], yaw: float = 0.0, height: float = 1.75, rgba=(0.3, 0.35, 0.5, 1.0)) -> tuple[Prop, ...]:
-    """A standing person-sized figure of capsules (legs, torso, arms) and a sphere head."""
+    """A standing person-sized figure of capsules (legs, torso, arms) and a sphere head.
+
+    Args:
+        name: the name stem (``<name>_torso`` ...).
+        xy: ``(2,)`` world x, y where it stands, metres.
+        yaw: rotation about world Z, radians (0: its left along world +y).
+        height: metres (the figure is scaled from 1.75 m).
+        rgba: colour, each in [0, 1].
+
+    Returns:
+        Six :class:`Prop`.
+    """
     k = height / 1.75
     c, s = np.cos(yaw), np.sin(yaw)
     # (kind, lateral offset, z centre, radius, half length), body frame; lateral = +y before yaw
@@ -105,8 +150,20 @@ def _random_prop(kind: str, name: str, xy: np.ndarray, rng: np.random.Generator)
 
 
 def random_occluders(config: OccluderConfig, rng: np.random.Generator, track: np.ndarray | None = None) -> tuple[Prop, ...]:
-    """``config.count`` random props; ``track (N, 2 or 3)``: performer positions (e.g. the
-    root per frame, world m) that every prop keeps ``clearance`` from (plus its own size)."""
+    """``config.count`` random props on the floor area of ``config``.
+
+    Args:
+        config: kinds, area (world x, y, m), clearance (m) and tries.
+        rng: the draws.
+        track: ``(N, 2 or 3)`` performer positions (e.g. the root per frame, world m) that
+            every prop keeps ``clearance`` + 0.5 m from; None: anywhere.
+
+    Returns:
+        The props (a table or a person is several).
+
+    Raises:
+        ConfigError: no free place found for a prop in ``config.max_tries`` tries.
+    """
     track_xy = np.zeros((0, 2)) if track is None else np.asarray(track, float).reshape(-1, np.shape(track)[-1])[:, :2]
     lo = np.asarray(config.centre) - config.half_size
     hi = np.asarray(config.centre) + config.half_size
@@ -124,8 +181,22 @@ def random_occluders(config: OccluderConfig, rng: np.random.Generator, track: np
 
 
 def occluder_between(camera: Camera, target: Sequence[float], kind: str = "box", fraction: float = 0.5, name: str = "occluder") -> tuple[Prop, ...]:
-    """A prop on the floor on the line from ``camera`` to ``target`` (world m), at ``fraction``
-    of the horizontal distance from the camera, sized to hide a person-height target."""
+    """A prop on the floor on the line from a camera to a target, sized to hide a person-height
+    target, facing the camera.
+
+    Args:
+        camera: the camera to hide the target from.
+        target: ``(3,)`` world position, metres (only x, y are used).
+        kind: one of :data:`OCCLUDER_KINDS`.
+        fraction: where along the horizontal camera -> target distance, 0 to 1.
+        name: the prop's name (stem).
+
+    Returns:
+        The prop(s).
+
+    Raises:
+        ConfigError: an unknown ``kind``.
+    """
     if kind not in OCCLUDER_KINDS:
         raise ConfigError(f"occluder_between: kind must be one of {OCCLUDER_KINDS}, got {kind!r}")
     centre, target = camera.centre, np.asarray(target, float)
@@ -148,8 +219,22 @@ def clean_plates_without(
     late_props: Sequence[Prop],
     render_config: RenderConfig = RenderConfig(),
 ) -> np.ndarray:
-    """``(V, H, W, 3)`` uint8 clean plates of ``scene_config`` without ``late_props``: the
-    plate taken before those props were brought in (they then show in the subtraction matte)."""
+    """The clean plates taken before ``late_props`` were brought in (they then show in the
+    subtraction matte): the scene rendered without them.
+
+    Args:
+        humanoid: the performer (hidden in clean plates).
+        cameras: the ``V`` cameras.
+        scene_config: the scene, ``late_props`` among its props.
+        late_props: the props added after the plate was taken.
+        render_config: the renderer's settings (image size).
+
+    Returns:
+        ``(V, H, W, 3)`` uint8.
+
+    Raises:
+        ConfigError: a late prop is not in ``scene_config``.
+    """
     late = {p.name for p in late_props}
     missing = late - {p.name for p in scene_config.props}
     if missing:
