@@ -96,7 +96,21 @@ def spine_fractions() -> dict[str, float]:
 
 
 def parse_people(data: object, path: str | Path) -> tuple[str, np.ndarray]:
-    """``(layout name, (P, K, 3) x, y, c)`` from a parsed OpenPose JSON document."""
+    """The people of a parsed OpenPose JSON document.
+
+    Args:
+        data: the parsed JSON (an object with a ``"people"`` list).
+        path: the file, for error messages.
+
+    Returns:
+        ``(layout, keypoints)``: ``"BODY_25"``, ``"COCO_18"`` or ``"none"``, and ``(P, K, 3)``
+        float64 (x px, y px, confidence in [0, 1]) per person and keypoint.
+
+    Raises:
+        InputFormatError: not an OpenPose object, more than :data:`MAX_PEOPLE` people, a
+            keypoint list that is not 25 or 18 triples of numbers, non-finite or huge values,
+            confidences outside [0, 1], or people of different layouts; naming the file.
+    """
     if not isinstance(data, dict) or not isinstance(data.get("people"), list):
         raise InputFormatError('expected an OpenPose object with a "people" list', path)
     people, layout = [], None
@@ -128,8 +142,16 @@ def parse_people(data: object, path: str | Path) -> tuple[str, np.ndarray]:
 
 
 def choose_person(people: np.ndarray, box: Sequence[float] | None = None, min_confidence: float = 0.05) -> int | None:
-    """Index of the person to keep: nearest the centre of ``box (x0, y0, x1, y1)`` px if given,
-    else the highest total confidence. None if nobody has a confident keypoint."""
+    """The person to keep: nearest the centre of ``box`` if given, else the highest total confidence.
+
+    Args:
+        people: ``(P, K, 3)`` keypoints (x px, y px, confidence).
+        box: ``(x0, y0, x1, y1)`` px of the wanted person; None: the most confident.
+        min_confidence: keypoints at or below this are ignored.
+
+    Returns:
+        The index into ``people``, or None if nobody has a confident keypoint.
+    """
     scores = []
     for kp in people:
         ok = kp[:, 2] > min_confidence
@@ -146,7 +168,22 @@ def choose_person(people: np.ndarray, box: Sequence[float] | None = None, min_co
 
 
 def map_keypoints(keypoints: np.ndarray, layout: str, joint_names: Sequence[str], min_confidence: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
-    """One person's ``(K, 3)`` keypoints -> ``(J, 2)`` pixels and ``(J,)`` confidence (0 = missing)."""
+    """One person's OpenPose keypoints -> TC joints (:data:`KEYPOINT_MAP`; spine joints
+    interpolated from Hips to Neck by :func:`spine_fractions`).
+
+    Args:
+        keypoints: ``(K, 3)`` (x px, y px, confidence).
+        layout: ``"BODY_25"`` or ``"COCO_18"``.
+        joint_names: the ``J`` TC21 joints wanted.
+        min_confidence: keypoints at or below this count as missing.
+
+    Returns:
+        ``(pixels, confidence)``: ``(J, 2)`` px and ``(J,)`` (0: missing; an average of
+        keypoints gets their lowest confidence).
+
+    Raises:
+        InputFormatError: a joint has no OpenPose mapping (not a TC21 joint).
+    """
     names = BODY25 if layout == "BODY_25" else COCO18
     index = {n: i for i, n in enumerate(names)}
     ok = keypoints[:, 2] > min_confidence
@@ -173,8 +210,21 @@ def map_keypoints(keypoints: np.ndarray, layout: str, joint_names: Sequence[str]
 
 def read_keypoints_file(path: str | Path, joint_set: str | Sequence[str] = "tc17", box: Sequence[float] | None = None,
                         min_confidence: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
-    """One ``*_keypoints.json`` -> the chosen person's ``(J, 2)`` pixels and ``(J,)`` confidence
-    on the evaluation joints (all zero when nobody is detected)."""
+    """One ``*_keypoints.json`` -> the chosen person (:func:`choose_person`) on the evaluation joints.
+
+    Args:
+        path: the OpenPose JSON file.
+        joint_set: a set name (``"tc17"`` ...) or the TC21 joint names.
+        box: ``(x0, y0, x1, y1)`` px of the person to keep; None: the most confident.
+        min_confidence: keypoints at or below this count as missing.
+
+    Returns:
+        ``(pixels, confidence)``: ``(J, 2)`` px and ``(J,)``; all zero when nobody is detected.
+
+    Raises:
+        InputFormatError: the file is missing, not UTF-8, not valid JSON or not OpenPose
+            output (:func:`parse_people`), naming the file (and line).
+    """
     names = JOINT_SETS[joint_set] if isinstance(joint_set, str) else tuple(joint_set)
     path = Path(path)
     if not path.is_file():
@@ -194,7 +244,17 @@ def read_keypoints_file(path: str | Path, joint_set: str | Sequence[str] = "tc17
 
 
 def frame_number(path: Path) -> int:
-    """The last number in a file name before ``_keypoints.json`` (``cam1_000000000042_keypoints.json`` -> 42)."""
+    """The last number in a file name before ``_keypoints.json`` (``cam1_000000000042_keypoints.json`` -> 42).
+
+    Args:
+        path: the keypoint file.
+
+    Returns:
+        The frame number.
+
+    Raises:
+        InputFormatError: the name holds no number of at most 18 ASCII digits.
+    """
     stem = path.name.removesuffix("_keypoints.json").removesuffix(".json")
     m = FRAME_NUMBER.search(stem)
     number = None if m is None else parse_count(m.group(1))
@@ -206,10 +266,21 @@ def frame_number(path: Path) -> int:
 def read_keypoints_folder(folder: str | Path, joint_set: str | Sequence[str] = "tc17",
                           min_confidence: float = 0.05,
                           boxes: Mapping[int, Sequence[float]] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A camera's folder of per-frame files -> ``frames (T,)``, pixels ``(T, J, 2)``, confidence ``(T, J)``,
-    sorted by the frame number in the file names. ``boxes``: frame number -> the box
-    ``(x0, y0, x1, y1)`` px of the person to keep in that frame (other frames: the most
-    confident person)."""
+    """A camera's folder of per-frame OpenPose files, sorted by the frame number in the file names.
+
+    Args:
+        folder: the folder of ``*_keypoints.json``.
+        joint_set: a set name or the TC21 joint names (``J``).
+        min_confidence: keypoints at or below this count as missing.
+        boxes: frame number -> the box ``(x0, y0, x1, y1)`` px of the person to keep in that
+            frame (other frames: the most confident person).
+
+    Returns:
+        ``(frames, pixels, confidence)``: ``(T,)`` int, ``(T, J, 2)`` px, ``(T, J)``.
+
+    Raises:
+        InputFormatError: no files, a frame number in two files, or a malformed file.
+    """
     folder = Path(folder)
     files = sorted(folder.glob("*_keypoints.json"), key=frame_number)
     if not files:
@@ -225,10 +296,18 @@ def read_keypoints_folder(folder: str | Path, joint_set: str | Sequence[str] = "
 
 def detections_from_keypoints(pixels: np.ndarray, confidence: np.ndarray, joint_set: str | Sequence[str] = "tc17",
                               sigma: float | np.ndarray | None = None) -> Detections2D:
-    """Per-view keypoints ``(V, J, 2)``, ``(V, J)`` (one frame) -> :class:`Detections2D`.
+    """Per-view keypoints of one frame -> :class:`Detections2D` (detected where confidence > 0).
 
-    ``sigma``: belief width in px for :func:`~synthcap.vision.detector2d.belief_maps`
-    (scalar or ``(V, J)``); None leaves it to the caller."""
+    Args:
+        pixels: ``(V, J, 2)`` (u, v) px.
+        confidence: ``(V, J)`` in [0, 1] (0: missing).
+        joint_set: a set name or the ``J`` joint names.
+        sigma: belief width in px for :func:`~synthcap.vision.detector2d.belief_maps`
+            (scalar or ``(V, J)``); None leaves it to the caller.
+
+    Returns:
+        The detections (confidence float32, no clutter, no simulation truth).
+    """
     names = JOINT_SETS[joint_set] if isinstance(joint_set, str) else tuple(joint_set)
     confidence = np.asarray(confidence, dtype=np.float32)
     s = None if sigma is None else np.broadcast_to(np.asarray(sigma, np.float32), confidence.shape).copy()
@@ -237,8 +316,20 @@ def detections_from_keypoints(pixels: np.ndarray, confidence: np.ndarray, joint_
 
 def read_views(folders: Sequence[str | Path], joint_set: str | Sequence[str] = "tc17",
                sigma: float | None = None) -> tuple[np.ndarray, list[Detections2D]]:
-    """One folder per camera -> the frame numbers present in every folder and one
-    :class:`Detections2D` (all views) per such frame."""
+    """Read one OpenPose folder per camera and keep the frames present in every folder.
+
+    Args:
+        folders: the ``V`` folders, in camera order.
+        joint_set: a set name or the ``J`` joint names.
+        sigma: belief width, px, stored with the detections; None: none.
+
+    Returns:
+        ``(frames, detections)``: the common frame numbers ``(T,)`` and one
+        :class:`Detections2D` (all views) per such frame.
+
+    Raises:
+        InputFormatError: a folder is empty or holds a malformed file.
+    """
     per_view = [read_keypoints_folder(f, joint_set) for f in folders]
     common = per_view[0][0]
     for frames, _, _ in per_view[1:]:

@@ -168,6 +168,7 @@ class ProbabilisticVisualHull:
 
     @property
     def num_views(self) -> int:
+        """The number ``V`` of cameras."""
         return len(self.cameras)
 
     def _const(self, like: torch.Tensor) -> _Constants:
@@ -367,7 +368,14 @@ class ProbabilisticVisualHull:
 
     # ------------------------------------------------------------------ diagnostics
     def view_counts(self, centres: torch.Tensor | np.ndarray) -> torch.Tensor:
-        """``(B, X, Y, Z)`` int: how many views see each output voxel's centre."""
+        """How many views see each output voxel's centre (a diagnostic).
+
+        Args:
+            centres: grid centres, ``(3,)`` or ``(B, 3)`` world metres (used as given, not snapped).
+
+        Returns:
+            ``(B, X, Y, Z)`` int64 tensor, 0 to V.
+        """
         c = torch.as_tensor(centres, dtype=torch.float64)
         c = c[None] if c.dim() == 1 else c
         k = self._const(c)
@@ -393,5 +401,21 @@ def pvh(
     cull: bool = True,
     engine: Engine = "lattice",
 ) -> PVHResult:
-    """One-off :class:`ProbabilisticVisualHull` call (build the class to reuse constants and tables)."""
+    """One-off :class:`ProbabilisticVisualHull` call (build the class to reuse constants and tables).
+
+    Args:
+        images: ``(V, C, H, W)`` or ``(B, V, C, H, W)`` in [0, 1] (mattes, semantic channels).
+        cameras: the ``V`` views at the images' size.
+        centres: grid centres, ``(3,)`` or ``(B, 3)`` world metres.
+        grid: volume geometry and pooling.
+        outside: rule for samples a view does not see.
+        cull: skip provably empty blocks (direct engine).
+        engine: ``"lattice"`` or ``"direct"``.
+
+    Returns:
+        The :class:`PVHResult` (occupancy ``(B, C, X, Y, Z)`` in [0, 1]; the centres used).
+
+    Raises:
+        ConfigError: an unknown engine or cameras of different image sizes.
+    """
     return ProbabilisticVisualHull(cameras, grid, outside, cull, engine=engine)(images, centres)

@@ -45,11 +45,21 @@ class Primitive:
 
     @property
     def is_sphere(self) -> bool:
+        """Whether the solid is a sphere (``half_height`` 0) rather than a cylinder."""
         return self.half_height == 0.0
 
 
 def render_primitive_mattes(cameras: Sequence[Camera], primitive: Primitive, supersample: int = 3) -> np.ndarray:
-    """``(V, H, W)`` float32 soft mattes of ``primitive`` at the cameras' resolution."""
+    """Soft mattes of a primitive rendered by MuJoCo at the cameras' resolution.
+
+    Args:
+        cameras: the ``V`` cameras, all of one image size.
+        primitive: the solid (world metres).
+        supersample: the renderer's supersampling factor per axis.
+
+    Returns:
+        ``(V, H, W)`` float32 in [0, 1].
+    """
     root = mjcf.RootElement(model="primitive")
     root.statistic.extent = EXTENT
     root.visual.map.znear = ZNEAR
@@ -102,8 +112,18 @@ def _ray_hits(origin: np.ndarray, direction: np.ndarray, primitive: Primitive) -
 
 
 def analytic_hull(cameras: Sequence[Camera], primitive: Primitive, grid: VoxelGrid, centre: np.ndarray) -> np.ndarray:
-    """``(X, Y, Z)`` bool exact visual hull at the output voxel centres (views that do not
-    see a voxel centre abstain, as ``OutsideRule("ignore")``; at least one view must see it)."""
+    """The exact visual hull of a primitive at the output voxel centres (views that do not see
+    a voxel centre abstain, as ``OutsideRule("ignore")``; at least one view must see it).
+
+    Args:
+        cameras: the views.
+        primitive: the solid (world metres).
+        grid: the volume's grid.
+        centre: ``(3,)`` the grid centre, world metres.
+
+    Returns:
+        ``(X, Y, Z)`` bool.
+    """
     points = grid.voxel_centres(centre).reshape(-1, 3)
     inside = np.ones(len(points), dtype=bool)
     seen = np.zeros(len(points), dtype=int)
@@ -130,6 +150,9 @@ class BodyPose:
 
     @classmethod
     def from_data(cls, model: mujoco.MjModel, data: mujoco.MjData, geoms: np.ndarray) -> "BodyPose":
+        """The posed geoms ``geoms`` (indices into ``model``'s geoms) of ``data`` (after ``mj_forward``
+        or ``mj_kinematics``), copied.
+        """
         return cls(model.geom_type[geoms].copy(), model.geom_size[geoms].copy(), model.geom_rbound[geoms].copy(),
                    data.geom_xpos[geoms].copy(), data.geom_xmat[geoms].copy())
 
@@ -154,7 +177,18 @@ class HumanoidFrames:
 def render_humanoid_frames(
     cameras: Sequence[Camera], frames: Sequence[int], kind: str = "walk", seconds: float = 10.0, seed: int = 0
 ) -> HumanoidFrames:
-    """Render ``frames`` of the procedural motion ``kind`` on the default TC21 humanoid."""
+    """Render frames of a procedural motion on the default TC21 humanoid (for PVH accuracy checks).
+
+    Args:
+        cameras: the cameras, all of one image size.
+        frames: the frame indices of the motion to render.
+        kind: the procedural motion (``"walk"`` ...).
+        seconds: the motion's length, seconds.
+        seed: the motion's seed.
+
+    Returns:
+        The :class:`HumanoidFrames` of those frames.
+    """
     humanoid = build_humanoid(default_skeleton())
     motion = default_motion(kind, seconds, seed)
     scene = build_scene(humanoid, cameras)
@@ -203,8 +237,21 @@ def _inside_geom(points: np.ndarray, geom_type: int, size: np.ndarray, pos: np.n
 
 
 def body_occupancy(pose: BodyPose, grid: VoxelGrid, centre: np.ndarray, supersample: int = 3) -> np.ndarray:
-    """``(X, Y, Z)`` bool: output voxels of the grid centred at ``centre`` at least half
-    inside the union of the posed geoms."""
+    """Which output voxels of the grid centred at ``centre`` lie at least half inside the union
+    of the posed geoms (``supersample``^3 points per voxel).
+
+    Args:
+        pose: the posed geoms.
+        grid: the volume's grid.
+        centre: ``(3,)`` the grid centre, world metres.
+        supersample: sample points per voxel axis.
+
+    Returns:
+        ``(X, Y, Z)`` bool.
+
+    Raises:
+        ValueError: a geom type other than sphere, capsule, ellipsoid, box or cylinder.
+    """
     s = supersample
     sub = ((np.arange(s) + 0.5) / s - 0.5)
     sub_offsets = np.stack(np.meshgrid(sub, sub, sub, indexing="ij"), -1).reshape(-1, 3) * grid.voxel_size
@@ -217,6 +264,6 @@ def body_occupancy(pose: BodyPose, grid: VoxelGrid, centre: np.ndarray, supersam
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:
-    """Intersection over union of two boolean volumes (1.0 when both are empty)."""
+    """Intersection over union of two boolean volumes ``a`` and ``b`` of one shape (1.0 when both are empty)."""
     union = np.logical_or(a, b).sum()
     return 1.0 if union == 0 else float(np.logical_and(a, b).sum() / union)

@@ -23,7 +23,21 @@ SLICES = 6
 def write_pvh_figure(
     path: str | Path, views: np.ndarray, occupancy: np.ndarray, grid: VoxelGrid, title: str = ""
 ) -> Path:
-    """Write ``views (V, H, W)`` and ``occupancy (X, Y, Z)`` (values in [0, 1]) to ``path`` (PNG)."""
+    """Write a PNG of the input views, the volume's three max projections and six z slices.
+
+    Args:
+        path: the PNG written.
+        views: ``(V, H, W)`` mattes in [0, 1].
+        occupancy: ``(X, Y, Z)`` in [0, 1], the shape of ``grid``.
+        grid: the volume's grid (extents in metres, about the grid centre).
+        title: the figure title; empty: the grid shape and view count.
+
+    Returns:
+        ``path``.
+
+    Raises:
+        ValueError: ``views`` is not ``(V, H, W)`` or ``occupancy`` not ``grid.shape``.
+    """
     views, occupancy = np.asarray(views, dtype=np.float32), np.asarray(occupancy, dtype=np.float32)
     if views.ndim != 3 or occupancy.shape != grid.shape:
         raise ValueError(f"expected views (V, H, W) and occupancy {grid.shape}, got {views.shape} and {occupancy.shape}")

@@ -72,10 +72,12 @@ class HullImages:
     # ------------------------------------------------------------------ shape
     @property
     def num_views(self) -> int:
+        """The number ``V`` of views."""
         return self.groups[0].shape[0]
 
     @property
     def num_channels(self) -> int:
+        """The number of channels over all groups."""
         return len(self._where)
 
     @property
@@ -85,10 +87,12 @@ class HullImages:
 
     @property
     def dtype(self) -> torch.dtype:
+        """The images' torch dtype (one for all groups)."""
         return self.groups[0].dtype
 
     @property
     def device(self) -> torch.device:
+        """The images' torch device (one for all groups)."""
         return self.groups[0].device
 
     def group_channels(self) -> list[range]:

@@ -63,8 +63,18 @@ COARSE_EDGE = 0.4
 
 
 def snap_centres(grid: VoxelGrid, centres: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Snapped ``centres (B, 3)`` (same dtype) and ``(B, 3)`` int64 lattice index of each
-    grid's first fine sample (fine sample ``j`` is lattice point ``first + j``)."""
+    """Snap grid centres to the fine lattice (world points at half-integer multiples of the
+    fine sample step about the grid's half size), so that every grid's fine samples are
+    lattice points.
+
+    Args:
+        grid: the volume's grid.
+        centres: ``(B, 3)`` world metres.
+
+    Returns:
+        ``(snapped, first)``: ``(B, 3)`` metres in ``centres``' dtype, and ``(B, 3)`` int64 lattice
+        index of each grid's first fine sample (fine sample ``j`` is lattice point ``first + j``).
+    """
     step = torch.as_tensor(grid.voxel_size / grid.supersample, dtype=torch.float64, device=centres.device)
     half = torch.as_tensor(np.asarray(grid.size) / 2, dtype=torch.float64, device=centres.device)
     m = torch.round((centres.double() - half) / step + 0.5)
@@ -194,7 +204,9 @@ class LatticeTables:
         self.point_row[rows] = self.points.append({"coords": coords, "seen": seen, "counted": counted, "full": full})
 
     def cull_rows(self, lo: torch.Tensor, hi: torch.Tensor) -> torch.Tensor:
-        """Culling rows ``(X, Y, Z)`` of the cells ``lo..hi`` (inclusive), computed if new."""
+        """The culling-table rows of the lattice cells ``lo..hi`` (``(3,)`` int64 cell indices,
+        inclusive), computed if new: ``(X, Y, Z)`` int64.
+        """
         self._cover(lo, hi)
         a, b = lo - self.origin, hi - self.origin + 1
         rows = self.slot[a[0] : b[0], a[1] : b[1], a[2] : b[2]]
@@ -207,7 +219,7 @@ class LatticeTables:
         return rows
 
     def rows_at(self, cells: torch.Tensor) -> torch.Tensor:
-        """Culling rows ``(M,)`` of ``cells (M, 3)``, computed if new."""
+        """The culling-table rows ``(M,)`` int64 of lattice cells ``cells`` ``(M, 3)`` int64, computed if new."""
         self._cover(cells.amin(0), cells.amax(0))
         i = (cells - self.origin).unbind(1)
         rows = self.slot[i]
@@ -220,7 +232,9 @@ class LatticeTables:
         return rows
 
     def point_rows(self, rows: torch.Tensor, cells: torch.Tensor) -> torch.Tensor:
-        """Point-table rows of culling ``rows (K,)`` at ``cells (K, 3)``, computed if new."""
+        """The point-table rows ``(K,)`` int64 of culling ``rows`` ``(K,)`` at lattice cells ``cells``
+        ``(K, 3)``, computed if new.
+        """
         missing = self.point_row[rows] < 0
         if bool(missing.any()):
             new, first = _unique_first(rows[missing])
@@ -254,8 +268,19 @@ class LatticeEngine:
 
     @classmethod
     def shared(cls, cams: CameraArray, grid: VoxelGrid, mode: str, min_views: int) -> "LatticeEngine":
-        """The process' engine for these cameras, grid and outside rule (made if new). The
-        tables are a function of exactly these, so sharing them changes no number."""
+        """The process' engine for these cameras, grid and outside rule (made if new; the
+        :data:`SHARED_ENGINES` most recently used are kept). The tables are a function of exactly
+        these, so sharing them changes no number.
+
+        Args:
+            cams: the cameras (keyed by their intrinsics, extrinsics and image size).
+            grid: the volume's grid.
+            mode: the outside rule's mode.
+            min_views: the outside rule's ``min_views``.
+
+        Returns:
+            The :class:`LatticeEngine`.
+        """
         arrays = [cams.R, cams.t, cams.fx, cams.fy, cams.cx, cams.cy, cams.k1, cams.width, cams.height]
         key = (hashlib.sha256(b"".join(np.ascontiguousarray(a, np.float64).tobytes() for a in arrays)).hexdigest(),
                repr(grid), mode, int(min_views))
@@ -276,8 +301,9 @@ class LatticeEngine:
         self._geometry: dict[tuple, tuple] = {}  # (device, dtype, first) -> candidate cells / coarse rows
 
     def tables(self, device: torch.device, dtype: torch.dtype, factor: int = 1) -> LatticeTables:
-        """Tables of cells of ``cell * factor`` lattice points (``factor = coarse``: the coarse
-        culling level, whose point tables stay unused)."""
+        """The tables of cells of ``cell * factor`` lattice points on ``device`` in ``dtype``, built
+        once (``factor = coarse``: the coarse culling level, whose point tables stay unused).
+        """
         key = (device, dtype, factor)
         if key not in self._tables:
             counted = self.min_views if self.mode == "ignore" else 0
@@ -302,10 +328,19 @@ class LatticeEngine:
     @torch.inference_mode(False)
     @torch.no_grad()
     def frame(self, images: HullImages, centre: torch.Tensor, plan: list | None = None) -> tuple[torch.Tensor, torch.Tensor, float]:
-        """One frame: occupancy ``(C, X, Y, Z)``, the snapped centre ``(3,)``, the share of its
-        (cell, channel) pairs evaluated. ``plan``: a list to which every sampling is appended as
-        ``(channel, first view, grid_sample coordinates (views, P, 2))`` (``scripts/bench_pvh.py``
-        times the bare gather of the same samples)."""
+        """The hull of one frame.
+
+        Args:
+            images: the frame's images (``V`` views, ``C`` channels) in [0, 1].
+            centre: ``(3,)`` the grid centre, world metres (snapped to the lattice).
+            plan: a list to which every sampling is appended as ``(channel, first view,
+                grid_sample coordinates (views, P, 2))`` (``scripts/bench_pvh.py`` times the bare
+                gather of the same samples); None: not recorded.
+
+        Returns:
+            ``(occupancy, snapped, evaluated)``: ``(C, X, Y, Z)`` in the images' dtype, the snapped
+            centre ``(3,)`` metres, and the share of its (cell, channel) pairs evaluated.
+        """
         snapped, first = snap_centres(self.grid, centre[None])
         first = tuple(first[0].tolist())
         C, device, dtype = images.num_channels, images.device, images.dtype

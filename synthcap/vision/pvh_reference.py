@@ -20,7 +20,9 @@ from synthcap.vision.voxel_grid import KERNEL_HALF_WIDTH, VoxelGrid
 
 
 def bilinear(image: np.ndarray, u: float, v: float) -> float:
-    """Bilinear value of ``image (H, W)`` at pixel-centre coordinates, clamped to the edge pixels."""
+    """The bilinear value of ``image`` ``(H, W)`` at pixel-centre coordinates ``(u, v)`` px
+    (column, row), clamped to the edge pixels.
+    """
     H, W = image.shape
     u = min(max(u, 0.0), W - 1.0)
     v = min(max(v, 0.0), H - 1.0)
@@ -55,7 +57,19 @@ def _sample_value(images: np.ndarray, cameras: Sequence[Camera], point: np.ndarr
 def reference_pvh(
     images: np.ndarray, cameras: Sequence[Camera], centre: np.ndarray, grid: VoxelGrid, outside: OutsideRule
 ) -> np.ndarray:
-    """PVH of one frame, ``images (V, C, H, W)``, grid centred at ``centre (3,)``: ``(C, X, Y, Z)``."""
+    """The PVH of one frame by the definition, point by point in Python loops (the slow
+    reference the engines are tested against).
+
+    Args:
+        images: ``(V, C, H, W)`` in [0, 1].
+        cameras: the ``V`` views at the images' size.
+        centre: ``(3,)`` the grid centre, world metres (not snapped).
+        grid: the volume's grid.
+        outside: the rule for samples a view does not see.
+
+    Returns:
+        ``(C, X, Y, Z)`` float64.
+    """
     images = np.asarray(images, dtype=np.float64)
     centre = np.asarray(centre, dtype=np.float64)
     C = images.shape[1]
