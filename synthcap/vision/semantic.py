@@ -74,7 +74,9 @@ _LEG_WORDS = ("UpLeg", "Leg", "Foot", "Hip", "Knee", "Ankle", "Toe", "Heel")
 
 
 def joint_group(name: str) -> int:
-    """Index into GROUPS of a joint name (TC21 names; side from the Left/Right prefix)."""
+    """The index into :data:`GROUPS` of a joint ``name`` (TC21 names; the side from the
+    Left/Right prefix, the leg from its name; anything else: 0, head_torso).
+    """
     for side, offset in (("Left", 1), ("Right", 2)):
         if name.startswith(side):
             return offset + (2 if name[len(side):].startswith(_LEG_WORDS) else 0)
@@ -82,13 +84,20 @@ def joint_group(name: str) -> int:
 
 
 def joint_groups(joint_names: Sequence[str], grouping: str = "groups") -> np.ndarray:
-    """``(J,)`` index of each joint into ``GROUPINGS[grouping]`` (GROUPS, or the side-free LIMBS)."""
+    """``(J,)`` int64 index of each of ``joint_names`` into ``GROUPINGS[grouping]`` (``"groups"``:
+    :data:`GROUPS`, ``"limbs"``: the side-free :data:`LIMBS`).
+    """
     groups = np.array([joint_group(n) for n in joint_names], dtype=np.int64)
     return _LIMB_OF_GROUP[groups] if grouping == "limbs" else groups
 
 
 def channel_names(mode: Mode, joint_names: Sequence[str]) -> tuple[str, ...]:
-    """Names of the ``C`` channels that ``mode`` produces (for file metadata)."""
+    """The names of the ``C`` channels that ``mode`` produces for ``joint_names`` (for file
+    metadata): the groups, the limbs, the joints (``per_joint``) or the mode's own name.
+
+    Raises:
+        ConfigError: an unknown mode.
+    """
     _check_mode(mode)
     if mode in GROUPINGS:
         return GROUPINGS[mode]
@@ -132,7 +141,9 @@ def _missing_channels(joint_peaks: np.ndarray, mode: str, threshold: float, join
 
 
 def label_image(belief: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. 2: ``(..., J, H, W)`` beliefs -> label ``M (..., H, W)`` int64 and confidence ``C`` float32."""
+    """Eq. 2: beliefs ``belief`` ``(..., J, H, W)`` -> label ``M`` ``(..., H, W)`` int64 (argmax,
+    the first joint on ties) and confidence ``C`` ``(..., H, W)`` (the max, ``belief``'s dtype).
+    """
     return belief.argmax(axis=-3), belief.max(axis=-3)
 
 
@@ -142,9 +153,23 @@ def _label_channel(label: np.ndarray, conf: np.ndarray, J: int, threshold: float
 
 def semantic_channels(belief_maps: np.ndarray, mode: Mode = "groups", threshold: float = DEFAULT_THRESHOLD,
                       joint_names: Sequence[str] | None = None, missing: Missing = "zero") -> np.ndarray:
-    """Dense reference: ``(V, J, H, W)`` beliefs -> ``(V, C, H, W)`` channels (module doc).
+    """Dense reference: belief maps -> semantic channels (module docstring).
 
-    ``joint_names`` is needed for ``groups`` (to know the sides and limbs)."""
+    Args:
+        belief_maps: ``(V, J, H, W)`` in [0, 1].
+        mode: one of :data:`MODES`.
+        threshold: the belief below which a pixel is unlabelled (``label``) or a joint is
+            missing (``abstain``).
+        joint_names: the ``J`` joint names; needed for ``groups`` / ``limbs``.
+        missing: ``"zero"`` or ``"abstain"`` (a view missing a joint sets that channel to 1).
+
+    Returns:
+        ``(V, C, H, W)`` float32 in [0, 1] (:func:`num_channels`).
+
+    Raises:
+        ConfigError: an unknown mode or missing rule, a rule the mode does not take, or the
+            joint names missing for a grouping.
+    """
     _check_mode(mode, missing)
     V, J, H, W = belief_maps.shape
     if mode in GROUPINGS and (joint_names is None or len(joint_names) != J):
@@ -169,7 +194,24 @@ def semantic_channels(belief_maps: np.ndarray, mode: Mode = "groups", threshold:
 def semantic_channels_from_detections(detections: Detections2D, width: int, height: int, mode: Mode = "groups",
                                       sigma: float | np.ndarray | None = None,
                                       threshold: float = DEFAULT_THRESHOLD, missing: Missing = "zero") -> np.ndarray:
-    """Fast path: equal to ``semantic_channels(belief_maps(detections, ...), mode, ...)``."""
+    """Fast path: equal to ``semantic_channels(belief_maps(detections, width, height, sigma),
+    mode, threshold, detections.joint_names, missing)``, drawn window by window.
+
+    Args:
+        detections: one frame's detections (``V`` views, ``J`` joints).
+        width: image width, px.
+        height: image height, px.
+        mode: one of :data:`MODES`.
+        sigma: belief width, px, scalar or ``(V, J)``; None: the detections' own.
+        threshold: as in :func:`semantic_channels`.
+        missing: ``"zero"`` or ``"abstain"``.
+
+    Returns:
+        ``(V, C, H, W)`` float32 in [0, 1].
+
+    Raises:
+        ConfigError: an unknown mode or missing rule, or no sigma given and none carried.
+    """
     _check_mode(mode, missing)
     V, J = detections.confidence.shape
     if mode in ("per_joint", *GROUPINGS):
@@ -230,6 +272,21 @@ class GroupChannelCanvas:
 
     def draw(self, detections: Detections2D, sigma: float | np.ndarray | None = None, missing: Missing = "zero",
              threshold: float = DEFAULT_THRESHOLD) -> np.ndarray:
+        """This frame's channels, equal to :func:`semantic_channels_from_detections` with the same
+        ``missing`` rule, drawn into the recycled array (overwritten by the next call).
+
+        Args:
+            detections: one frame's detections, as many views as the canvas.
+            sigma: belief width, px, scalar or ``(V, J)``; None: the detections' own.
+            missing: ``"zero"`` or ``"abstain"``.
+            threshold: the peak below which a joint is missing (``abstain``).
+
+        Returns:
+            ``(V, G, H, W)`` float32, the canvas itself.
+
+        Raises:
+            ConfigError: a bad missing rule or a different view count.
+        """
         check_missing(self.mode, missing, "GroupChannelCanvas")
         if detections.num_views != self.channels.shape[0]:
             raise ConfigError(f"GroupChannelCanvas has {self.channels.shape[0]} views, detections have {detections.num_views}")

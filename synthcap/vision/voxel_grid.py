@@ -105,6 +105,7 @@ class VoxelGrid:
     # ------------------------------------------------------------ output voxels
     @property
     def shape(self) -> tuple[int, int, int]:
+        """``(X, Y, Z)`` output voxels per axis (the resolution)."""
         return self.resolution  # type: ignore[return-value]
 
     @property
@@ -118,7 +119,7 @@ class VoxelGrid:
         return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
 
     def voxel_centres(self, centre: np.ndarray) -> np.ndarray:
-        """``(X, Y, Z, 3)`` world output voxel centres of a grid centred at ``centre (3,)``."""
+        """``(X, Y, Z, 3)`` world output voxel centres, metres, of a grid centred at ``centre`` ``(3,)`` world metres."""
         return self.voxel_offsets() + np.asarray(centre, dtype=np.float64)
 
     # ------------------------------------------------------------ fine grid
@@ -136,6 +137,7 @@ class VoxelGrid:
 
     @property
     def padded_fine_shape(self) -> tuple[int, int, int]:
+        """Sub-voxels per axis of the fine grid padded to whole blocks (:attr:`block_grid` x ``block``)."""
         return tuple(b * self.block for b in self.block_grid)  # type: ignore[return-value]
 
     def fine_axis(self, axis: int) -> np.ndarray:
@@ -186,10 +188,20 @@ class VoxelGrid:
         return w / w.sum(axis=1, keepdims=True)
 
     def pooling_band(self, axis: int) -> tuple[int, np.ndarray]:
-        """The rows of :meth:`pooling_matrix` as one band: ``(offset, weights (T,))`` with
-        ``W[i, s i + offset + t] = weights[t]`` and every other entry 0 (every output voxel's
-        kernel lies inside the fine grid's margin, so all rows are the same weights shifted
-        by ``s``); pooling is then a strided 1D correlation per axis."""
+        """The rows of :meth:`pooling_matrix` as one band: ``W[i, s i + offset + t] = weights[t]``
+        and every other entry 0 (every output voxel's kernel lies inside the fine grid's margin,
+        so all rows are the same weights shifted by ``s``); pooling is then a strided 1D
+        correlation per axis.
+
+        Args:
+            axis: 0, 1 or 2 (x, y, z).
+
+        Returns:
+            ``(offset, weights)``: an int and ``(T,)`` float64 summing to 1.
+
+        Raises:
+            ConfigError: the rows are not one shifted band (cannot happen for a valid grid).
+        """
         w, s = self.pooling_matrix(axis), self.supersample
         nonzero = np.flatnonzero(w[0])
         offset, weights = int(nonzero[0]), w[0, nonzero[0] : nonzero[-1] + 1]
@@ -201,23 +213,25 @@ class VoxelGrid:
         return offset, weights
 
 def grid_record(grid: VoxelGrid) -> dict[str, list]:
-    """What a take file and a convnet checkpoint store of a grid: voxels and metres per axis."""
+    """What a take file and a convnet checkpoint store of ``grid``: ``{"resolution": [X, Y, Z]
+    voxels, "size": [x, y, z] metres}``.
+    """
     return {"resolution": [int(v) for v in grid.resolution], "size": [float(v) for v in grid.size]}
 
 
 def grid_of_record(record: dict[str, list]) -> VoxelGrid:
-    """The (default-pooled) :class:`VoxelGrid` of a :func:`grid_record`."""
+    """The (default-pooled) :class:`VoxelGrid` of ``record``, a :func:`grid_record`."""
     return VoxelGrid(tuple(int(v) for v in record["resolution"]), tuple(float(v) for v in record["size"]))
 
 
 def same_grid(a: dict[str, list], b: dict[str, list]) -> bool:
-    """Whether two :func:`grid_record` s are the same voxels over the same volume (sizes to 1 nm)."""
+    """Whether two :func:`grid_record` s ``a`` and ``b`` are the same voxels over the same volume (sizes to 1 nm)."""
     return [int(v) for v in a["resolution"]] == [int(v) for v in b["resolution"]] and all(
         abs(float(x) - float(y)) < 1e-9 for x, y in zip(a["size"], b["size"], strict=True))
 
 
 def describe_grid(record: dict[str, list]) -> str:
-    """``30^3 voxels over 2 m`` (or per axis: ``30x30x40 voxels over 2x2x2.5 m``) of a :func:`grid_record`."""
+    """``30^3 voxels over 2 m`` (or per axis: ``30x30x40 voxels over 2x2x2.5 m``) of ``record``, a :func:`grid_record`."""
     res, size = record["resolution"], record["size"]
     voxels = f"{res[0]}^3" if len(set(res)) == 1 else "x".join(map(str, res))
     metres = f"{size[0]:g} m" if len(set(size)) == 1 else "x".join(f"{v:g}" for v in size) + " m"
