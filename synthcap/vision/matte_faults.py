@@ -217,15 +217,17 @@ def shadow_mask(cameras: Sequence[Camera], feet: np.ndarray, config: ShadowConfi
 
 
 def shift_image(image: np.ndarray, dx: float, dy: float) -> np.ndarray:
-    """``image`` ``(H, W, ...)`` moved by ``(dx, dy)`` px (bilinear, edges replicated), same shape and dtype."""
+    """``image`` ``(H, W, ...)`` moved by ``dx`` columns and ``dy`` rows, px (bilinear, edges
+    replicated), same shape and dtype.
+    """
     M = np.float32([[1, 0, dx], [0, 1, dy]])
     H, W = image.shape[:2]
     return cv2.warpAffine(image, M, (W, H), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
 def exposed(rgb: np.ndarray, gain: float, offset: float) -> np.ndarray:
-    """``gain rgb + offset`` clipped, in ``rgb``'s dtype: ``rgb`` uint8 (0-255) or float in
-    [0, 1], ``offset`` in [0, 1] units either way.
+    """``gain`` times ``rgb`` plus ``offset``, clipped, in ``rgb``'s dtype: ``rgb`` uint8 (0-255)
+    or float in [0, 1], ``offset`` in [0, 1] units either way.
     """
     if rgb.dtype == np.uint8:
         return np.clip(rgb.astype(np.float32) * gain + 255.0 * offset, 0, 255).round().astype(np.uint8)
@@ -369,7 +371,9 @@ def crop_fault(matte: np.ndarray, context: FaultContext, rng: np.random.Generato
 
 
 def blur_fault(matte: np.ndarray, context: FaultContext, rng: np.random.Generator, c: BlurConfig) -> np.ndarray:
-    """Gaussian blur of every view of ``matte`` ``(V, H, W)`` by ``c.sigma`` px (``context`` and ``rng`` unused)."""
+    """Gaussian blur of every view of ``matte`` ``(V, H, W)`` by the ``sigma`` px of ``c``
+    (``context`` and ``rng`` unused); float32.
+    """
     return np.stack([cv2.GaussianBlur(m, (0, 0), c.sigma) for m in matte])
 
 

@@ -112,7 +112,7 @@ def _disk(radius: int) -> np.ndarray:
 
 
 def morphological_cleanup(matte: np.ndarray, open_radius: int, close_radius: int) -> np.ndarray:
-    """Grey-level opening then closing of a matte ``(H, W)`` float32, with disks of
+    """Grey-level opening then closing of ``matte`` ``(H, W)`` float32, with disks of
     ``open_radius`` and ``close_radius`` px (0: that step skipped).
     """
     if open_radius > 0:

@@ -204,8 +204,8 @@ class LatticeTables:
         self.point_row[rows] = self.points.append({"coords": coords, "seen": seen, "counted": counted, "full": full})
 
     def cull_rows(self, lo: torch.Tensor, hi: torch.Tensor) -> torch.Tensor:
-        """The culling-table rows of the lattice cells ``lo..hi`` (``(3,)`` int64 cell indices,
-        inclusive), computed if new: ``(X, Y, Z)`` int64.
+        """The culling-table rows of the lattice cells from ``lo`` to ``hi`` (``(3,)`` int64 cell
+        indices, inclusive), computed if new: ``(X, Y, Z)`` int64.
         """
         self._cover(lo, hi)
         a, b = lo - self.origin, hi - self.origin + 1
@@ -302,7 +302,7 @@ class LatticeEngine:
 
     def tables(self, device: torch.device, dtype: torch.dtype, factor: int = 1) -> LatticeTables:
         """The tables of cells of ``cell * factor`` lattice points on ``device`` in ``dtype``, built
-        once (``factor = coarse``: the coarse culling level, whose point tables stay unused).
+        once (``factor`` = ``coarse``: the coarse culling level, whose point tables stay unused).
         """
         key = (device, dtype, factor)
         if key not in self._tables:

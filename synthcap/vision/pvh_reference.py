@@ -20,8 +20,8 @@ from synthcap.vision.voxel_grid import KERNEL_HALF_WIDTH, VoxelGrid
 
 
 def bilinear(image: np.ndarray, u: float, v: float) -> float:
-    """The bilinear value of ``image`` ``(H, W)`` at pixel-centre coordinates ``(u, v)`` px
-    (column, row), clamped to the edge pixels.
+    """The bilinear value of ``image`` ``(H, W)`` at pixel-centre column ``u`` and row ``v`` (px),
+    clamped to the edge pixels.
     """
     H, W = image.shape
     u = min(max(u, 0.0), W - 1.0)

@@ -84,8 +84,8 @@ def joint_group(name: str) -> int:
 
 
 def joint_groups(joint_names: Sequence[str], grouping: str = "groups") -> np.ndarray:
-    """``(J,)`` int64 index of each of ``joint_names`` into ``GROUPINGS[grouping]`` (``"groups"``:
-    :data:`GROUPS`, ``"limbs"``: the side-free :data:`LIMBS`).
+    """``(J,)`` int64 index of each of ``joint_names`` into ``GROUPINGS[grouping]`` (``grouping``
+    ``"groups"``: :data:`GROUPS`, ``"limbs"``: the side-free :data:`LIMBS`).
     """
     groups = np.array([joint_group(n) for n in joint_names], dtype=np.int64)
     return _LIMB_OF_GROUP[groups] if grouping == "limbs" else groups
