@@ -157,7 +157,11 @@ def run_ahrs(
             filter starts from them (see the module docstring); None: as many as the rest
             test of ``cfg`` finds; under ``MIN_REST_S`` of them: it starts converged by a
             backward warm-up over the first ``cfg.warmup_s``.
-    The filter runs on the device, before radio dropouts (:mod:`dropouts`) remove samples.
+        field_norm: the Earth field's norm in ``mag``'s units.
+
+    Returns:
+        ``(K, S, 4)`` wxyz sensor -> NWU IMU world. The filter runs on the device, before
+        radio dropouts (:mod:`dropouts`) remove samples.
     """
     ref = FieldReference(field_norm, inclination_deg)
     if static_samples is None:

@@ -111,6 +111,10 @@ def calibrate_tpose(
         earth: the Earth field, whose ``north_heading_deg`` fixes R_iw.
         heading: ``(4,)`` wxyz error of the estimated R_iw's heading, world frame
             (:func:`heading_error`; None: exact).
+
+    Returns:
+        The :class:`ImuCalibration`: ``ref`` ``(S, 4)`` R_iw (the same for every sensor) and
+        ``bone`` ``(S, 4)`` R_ib, wxyz.
     """
     s = orientation.shape[1]
     r_iw = imu_world_to_world(earth) if heading is None else rotations.multiply(heading, imu_world_to_world(earth))
@@ -198,6 +202,8 @@ def calibrate_from_motion(orientation: np.ndarray, bones: np.ndarray, lags: tupl
     Args:
         orientation: ``(K, S, 4)`` measured sensor -> IMU world, wxyz (NaN frames skipped).
         bones: ``(K, S, 4)`` bone -> world orientations of the same frames, wxyz.
+        lags: frame gaps of the relative rotations the initial R_iw is fitted to.
+        names: the sensor of each column (for error messages).
 
     Returns:
         ImuCalibration with ``ref`` the shared R_iw repeated per sensor.

@@ -122,6 +122,14 @@ def simulate_imus(motion: Motion, config: ImuConfig | str | Path = "xsens", seed
         assumed_pose: ``(J, 4)`` wxyz local rotations of the pose the calibration assumes
             the performer holds (the ideal T-pose, :func:`synthcap.motion.tpose.tpose_pose`);
             None: the pose held in the motion, known exactly.
+
+    Returns:
+        The :class:`ImuReadings` at ``config.sampling.output_fps`` (lost samples NaN), with the
+        T-pose calibration when ``calibrate``.
+
+    Raises:
+        ConfigError: a bad config or preset name.
+        NameTableError: the rig has no name table.
     """
     cfg = resolve_config(config)
     rng = random_streams(seed)
@@ -176,6 +184,8 @@ def simulate_take_imus(motion: Motion, config: ImuConfig | str | Path = "xsens",
     Args:
         motion: the motion without calibration pose (any rig with a name table).
         config, seed: as :func:`simulate_imus`.
+        tpose_seconds: seconds of T-pose held before the motion.
+        blend_seconds: seconds of the move from the T-pose into the motion's first frame.
 
     Returns:
         The readings (frame 0 at the T-pose's start) and the motion that was simulated (the
@@ -209,6 +219,9 @@ def simulate_sites(traj: SiteTrajectory, cfg: ImuConfig, t_imu: np.ndarray, rng:
         t_imu: ``(K,)`` output sample times (:func:`output_times`).
         rng: the streams of :func:`random_streams`.
         static: the take starts with this many samples at rest (None: the filter finds out).
+
+    Returns:
+        The :class:`SensorOutputs` at ``t_imu`` (no dropouts, no calibration).
     """
     splines = SiteSplines(traj)
     (acc, gyro), gyro_errors = _inertial_outputs(cfg, splines, t_imu, rng)

@@ -46,6 +46,14 @@ def rotation_increments(
         true_orientations: ``(K, S, 4)`` exact sensor -> world at the output times.
         rate_errors: ``(K * n, S, 3)`` gyro error (measured - true, rad/s) at the internal
             samples; increment k integrates samples k n - n/2 ... k n + n/2 - 1.
+        oversampling: n, internal samples per output sample (even).
+        internal_rate_hz: the internal sample rate, Hz.
+
+    Returns:
+        ``(K, S, 4)`` wxyz: the true increment followed by the integrated gyro error.
+
+    Raises:
+        ValueError: ``oversampling`` is odd.
     """
     n = oversampling
     if n % 2:

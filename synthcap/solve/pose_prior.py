@@ -85,8 +85,21 @@ def pose_vectors(motion: Motion, rest: RestFrames | None = None) -> np.ndarray:
 
 
 def fit_prior(motions: Iterable[Motion], variance: float = 0.95, stride: int = 2) -> PosePrior:
-    """Fit the PCA on every ``stride``-th frame of ``motions``, keeping the fewest components
-    that explain ``variance`` of the total variance."""
+    """Fit the PCA pose prior on every ``stride``-th frame of ``motions``, keeping the fewest
+    components that explain ``variance`` of the total variance.
+
+    Args:
+        motions: motions of rigs with a name table (any rigs: the pose vectors are canonical).
+        variance: the share of the total variance kept, in (0, 1].
+        stride: use every ``stride``-th frame.
+
+    Returns:
+        The :class:`PosePrior` (radians; ``sources`` the motions' names).
+
+    Raises:
+        ValueError: no motions, or ``variance`` outside (0, 1].
+        NameTableError: a rig has no name table.
+    """
     motions = list(motions)
     if not motions or not 0.0 < variance <= 1.0:
         raise ValueError(f"fit_prior needs motions and 0 < variance <= 1 (got {len(motions)} motions, {variance})")

@@ -106,6 +106,10 @@ def body_frames(joints: np.ndarray, joint_names: Sequence[str]) -> np.ndarray:
         joints: ``(T, J, 3)`` world positions (m).
         joint_names: the ``J`` TC21 names; must include Hips, Neck, Head and both hips and
             shoulders, and for every limb joint its proximal neighbour.
+
+    Returns:
+        ``(T, J, 3, 3)`` float64 rotation matrices, body -> world.
+
     Raises:
         ConfigError: a joint the frames need is not among ``joint_names``.
     """
@@ -338,8 +342,13 @@ def simulate_track(config: DetectorConfig, joints: np.ndarray, joint_names: Sequ
             swaps, bursts, occlusion, lures).
         fps: frame rate (correlation times are seconds).
         props: ``(K, 3)`` world anchor points of the scene's props (lures take the nearest).
+
+    Returns:
+        The :class:`DetectorTrack` of the ``T`` frames.
+
     Raises:
         InputFormatError: ``joints`` is not ``(T, J, 3)``.
+        ConfigError: ``fps`` is not positive, or a joint the body frames need is missing.
     """
     names = tuple(joint_names)
     joints = np.asarray(joints, dtype=np.float64)
