@@ -76,9 +76,9 @@ class NoiseFit:
 
 def fit_noise(samples: np.ndarray, fs: float) -> NoiseFit:
     """Allan-deviation figures of rest samples, axes pooled. The rest phases last 26-46 s, so
-    the floor is read on tau up to about a thirtieth of that (the default taus reach a tenth,
-    their last two thirds are left out): B is then an upper bound (the curve may fall further
-    at longer tau).
+    the floor is read on tau up to about a thirtieth of that (the default taus reach a tenth;
+    those above a third of the largest rest on a handful of clusters and are left out): B is
+    then an upper bound (the curve may fall further at longer tau).
 
     Args:
         samples: ``(N, 3)`` readings at rest (rad/s, m/s^2 or uT), sensor frame.

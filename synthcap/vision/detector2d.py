@@ -328,7 +328,6 @@ def simulate_detections(
     Raises:
         InputFormatError: ``joints``, ``labels``, ``depth`` or ``patch_depth`` have the wrong
             shape, or the images are not at the cameras' size.
-        ConfigError: a joint is not a TC21 joint.
     """
     joint_names = tuple(joint_names)
     joints = np.asarray(joints, dtype=np.float64)

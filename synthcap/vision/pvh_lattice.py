@@ -63,9 +63,8 @@ COARSE_EDGE = 0.4
 
 
 def snap_centres(grid: VoxelGrid, centres: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Snap grid centres to the fine lattice (world points at half-integer multiples of the
-    fine sample step about the grid's half size), so that every grid's fine samples are
-    lattice points.
+    """Snap grid centres so that every grid's fine samples fall on one world lattice (the
+    integer multiples of the fine sample step ``voxel_size / supersample`` per axis).
 
     Args:
         grid: the volume's grid.
