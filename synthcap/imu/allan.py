@@ -19,7 +19,7 @@ def allan_deviation(samples: np.ndarray, fs: float, taus: np.ndarray | None = No
         samples: ``(N, ...)`` samples, time on axis 0, in the signal's units.
         fs: sample rate, Hz.
         taus: wanted averaging times, s (rounded to whole samples, deduplicated, kept below
-            N / (2 fs)); None: about 60 log-spaced from 1/fs to N/(10 fs).
+            N / (2 fs)); None: up to 60 log-spaced from 1/fs to N/(10 fs).
 
     Returns:
         ``(taus, adev)``: ``(M,)`` averaging times, s, and ``(M, ...)`` Allan deviations in the
