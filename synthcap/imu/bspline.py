@@ -33,7 +33,14 @@ def _pad_quadratic(c: np.ndarray) -> np.ndarray:
 
 
 class PositionBSpline:
-    """Cubic B-spline of ``values (T, ...)`` at uniform times ``t0 + k dt``."""
+    """Cubic B-spline of values at uniform times ``t0 + k dt``, sampled (or its first and second
+    derivatives) at any times by calling it with ``(times, order)``.
+
+    Args:
+        t0: the time of frame 0, seconds.
+        dt: the frame period, seconds.
+        values: ``(T, ...)`` the values at the frames (e.g. positions, metres).
+    """
 
     def __init__(self, t0: float, dt: float, values: np.ndarray):
         self.t0, self.dt, self.n = t0, dt, values.shape[0]
@@ -57,7 +64,14 @@ class PositionBSpline:
 
 
 class RotationBSpline:
-    """Cumulative cubic B-spline of wxyz rotations ``(T, ...)`` at uniform times."""
+    """Cumulative cubic B-spline of wxyz rotations at uniform times ``t0 + k dt``; calling it
+    with ``times`` gives orientations and body angular rates.
+
+    Args:
+        t0: the time of frame 0, seconds.
+        dt: the frame period, seconds.
+        quats: ``(T, ...)``-leading wxyz rotations, e.g. ``(T, S, 4)`` sensor -> world.
+    """
 
     def __init__(self, t0: float, dt: float, quats: np.ndarray):
         q = np.asarray(quats, dtype=np.float64)

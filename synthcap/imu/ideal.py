@@ -104,7 +104,14 @@ def site_trajectory(
 
 class SiteSplines:
     """Uniform cubic B-splines (:mod:`synthcap.imu.bspline`) of a :class:`SiteTrajectory`,
-    built once and sampled at any times (clamped to the trajectory)."""
+    built once and sampled at any times (clamped to the trajectory).
+
+    Args:
+        traj: the site poses at uniform times.
+
+    Raises:
+        MotionFormatError: the trajectory has fewer than 4 frames.
+    """
 
     def __init__(self, traj: SiteTrajectory):
         if traj.times.shape[0] < 4:

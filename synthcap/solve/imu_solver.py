@@ -210,7 +210,19 @@ def _jacobian_at(problem: SolveProblem, prior: tuple[torch.Tensor, ...] | None, 
 
 
 class ImuSolver:
-    """Batched LM solve of Eq. 9 for one performer (a :class:`Tc21Body` and its sensor sites)."""
+    """Batched LM solve of Eq. 9 for one performer (a :class:`Tc21Body` and its sensor sites).
+
+    Args:
+        body: the performer's TC21 tree (offsets in metres).
+        sites: ``(13, 3)`` sensor sites, metres, in their segment frames (:func:`site_offsets`).
+        prior: the PCA pose prior (used when ``projection`` or ``deviation`` weigh > 0); None:
+            the joints without a sensor keep the rest pose.
+        config: the LM settings; None: the default :class:`SolverConfig`.
+
+    Raises:
+        ConfigError: a negative weight, no data term, an unknown Jacobian, bad window /
+            iterations / sweeps / damping, or ``sites`` not a finite ``(13, 3)`` array.
+    """
 
     def __init__(self, body: Tc21Body, sites: np.ndarray, prior: PosePrior | None = None,
                  config: SolverConfig | None = None):
@@ -319,13 +331,19 @@ class ImuSolver:
 
 class SolveStream:
     """The state of :meth:`ImuSolver.solve` between frames, so that frames pushed one at a
-    time give the numbers of the whole take pushed at once.
+    time give the numbers of the whole take pushed at once (made by :meth:`ImuSolver.stream`).
 
     Per window of ``config.window`` frames (starting at a multiple of it), frame t is solved
     by the first pass (E_R + priors, prior-driven joints warm-started from the first pass of
     the frame before the window) and then each acceleration sweep k with frames t-1, t-2
     at their sweep k-1 solution inside the window and their sweep k solution before it. A
-    frame depends on earlier frames only, so pushing any chunk within a window is exact."""
+    frame depends on earlier frames only, so pushing any chunk within a window is exact.
+
+    Args:
+        solver: the solver.
+        calibration: the T-pose calibration, ``(13, 4)`` wxyz ``ref`` and ``bone``.
+        fps: the IMU sample rate, Hz.
+    """
 
     def __init__(self, solver: ImuSolver, calibration: ImuCalibration, fps: float):
         self.solver = solver

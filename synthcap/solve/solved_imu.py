@@ -179,7 +179,12 @@ class BoneStream:
     """Eq. 10 bone orientations pushed frame by frame (or in chunks), causally: an unusable
     sample (:func:`valid_orientations`) holds its sensor's last usable one, and a sensor not
     yet usable leaves its bone at rest relative to its IMU parent (Eq. 11 identity; the
-    pelvis: the world axes), so chunking cannot change the result."""
+    pelvis: the world axes), so chunking cannot change the result.
+
+    Args:
+        calibration: the T-pose calibration, ``(13, 4)`` wxyz ``ref`` and ``bone`` (NaN rows:
+            sensors never usable).
+    """
 
     ORDER = _imu_tree_order()
 

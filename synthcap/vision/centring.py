@@ -72,7 +72,16 @@ class Centring:
 
 
 class MatteCentring:
-    """Centres of PVH volumes from mattes of ``cameras``; reuse one per camera set."""
+    """Centres of PVH volumes from mattes of ``cameras`` (the largest blob of a coarse hull of
+    the capture volume); reuse one per camera set.
+
+    Args:
+        cameras: the ``V`` views, all of one image size.
+        config: the capture volume (world metres), coarse voxel size, threshold and vertical rule.
+
+    Raises:
+        ConfigError: the cameras differ in image size.
+    """
 
     def __init__(self, cameras: Sequence[Camera] | CameraArray, config: CentringConfig = CentringConfig()):
         self.config = config

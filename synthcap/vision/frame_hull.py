@@ -20,7 +20,14 @@ from synthcap.vision.voxel_grid import VoxelGrid
 
 
 class FrameHull:
-    """Per-frame PVH for one camera set, computed on ``device`` (the images are moved there)."""
+    """Per-frame PVH for one camera set, centred by :class:`MatteCentring`, computed on
+    ``device`` (the images are moved there).
+
+    Args:
+        cameras: the ``V`` views, at the images' size.
+        grid: the volume's grid; None: the default :class:`VoxelGrid`.
+        device: the torch device.
+    """
 
     def __init__(self, cameras, grid: VoxelGrid | None = None, device: torch.device | str = "cpu"):
         self.grid = grid if grid is not None else VoxelGrid()

@@ -40,9 +40,13 @@ class HullImages:
     """The images of one frame: ``groups`` of ``(V, C_k, H, W)`` (or ``(V, H, W)``: one
     channel) float32 / float64 tensors or arrays, one device and dtype, channels in order.
 
+    Args:
+        groups: the channel groups (mattes, semantic channels), values in [0, 1].
+        check: check the pixels and summarise the pixel cells now (else when first needed).
+
     Raises:
-        InputFormatError: groups of another shape, dtype or device than the first, or a
-            pixel that is negative, infinite or NaN (the message names the channel).
+        InputFormatError: no groups, groups of another shape, dtype or device than the first,
+            or a pixel that is negative, infinite or NaN (the message names the channel).
     """
 
     def __init__(self, groups: Sequence[torch.Tensor | np.ndarray], check: bool = True):

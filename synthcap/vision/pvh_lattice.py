@@ -108,12 +108,21 @@ class _Growing:
 
 
 class LatticeTables:
-    """Gather and culling tables of one camera set on one lattice (see the module
-    docstring), for images of one dtype (that of the stored pixel coordinates) on one
-    device; cells are computed on demand and cached. Geometry is computed in float64.
-    ``min_views``: views that must see a point for it to count (``"ignore"``; 0: no test).
-    ``fine``: the tables of the cells these cells are made of (a coarse level): its culling rows
-    are then combined from theirs (the same boxes, no projection of their points again)."""
+    """Gather and culling tables of one camera set on one lattice (see the module docstring),
+    for images of one dtype (that of the stored pixel coordinates) on one device; cells are
+    computed on demand and cached. Geometry is computed in float64.
+
+    Args:
+        cams: the ``V`` cameras, all of one image size.
+        step: ``(3,)`` the lattice step per axis, metres (voxel size / supersample).
+        cell: lattice points per cell edge.
+        dtype: the dtype of the stored grid_sample coordinates (the images').
+        device: the torch device of the tables.
+        min_views: views that must see a point for it to count (``"ignore"``; 0: no test).
+        fine: the tables of the cells these cells are made of (a coarse level): its culling
+            rows are then combined from theirs (the same boxes, no projection of their points
+            again); None: a fine level.
+    """
 
     def __init__(self, cams: CameraArray, step: np.ndarray, cell: int, dtype: torch.dtype, device: torch.device,
                  min_views: int = 0, fine: "LatticeTables | None" = None):
@@ -260,7 +269,15 @@ class LatticeEngine:
     """The per-frame computation of the module docstring for one hull (grid, cameras,
     outside rule); tables per device are built lazily. :meth:`shared` gives every hull of the
     same cameras, grid and rule in a process one engine, so its tables are built once (the
-    generator's takes of one rig, the takes ``synthcap infer`` streams)."""
+    generator's takes of one rig, the takes ``synthcap infer`` streams).
+
+    Args:
+        cams: the ``V`` cameras, all of one image size.
+        grid: the volume's grid.
+        mode: the outside rule's mode (``"ignore"`` counts ``min_views``).
+        min_views: the outside rule's ``min_views``.
+        cell: lattice points per fine cell edge.
+    """
 
     _SHARED: "OrderedDict[tuple, LatticeEngine]" = OrderedDict()
     SHARED_ENGINES = 4  # the engines :meth:`shared` keeps (least recently used dropped)

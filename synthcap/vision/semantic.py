@@ -260,7 +260,17 @@ class GroupChannelCanvas:
     allocated and zero-filled every frame): :meth:`draw` clears only the windows the
     previous frame drew and the planes it filled with 1 (abstaining views), so its result
     equals :func:`semantic_channels_from_detections` with the same ``missing`` rule. The
-    array it returns is overwritten by the next call."""
+    array it returns is overwritten by the next call.
+
+    Args:
+        views: ``V``.
+        width: image width, px.
+        height: image height, px.
+        mode: ``"groups"`` or ``"limbs"``.
+
+    Raises:
+        ConfigError: another mode.
+    """
 
     def __init__(self, views: int, width: int, height: int, mode: Mode = "groups"):
         if mode not in GROUPINGS:
