@@ -36,7 +36,18 @@ STATIC_LIMIT_DEG = 1.0  # segments may turn this much over the calibration windo
 
 
 def resolve_config(config: ImuConfig | str | Path) -> ImuConfig:
-    """A config object, a preset name or a TOML path -> :class:`ImuConfig` (validated)."""
+    """A config object, a preset name or a TOML path -> a validated :class:`ImuConfig`.
+
+    Args:
+        config: an :class:`ImuConfig` (checked only), a preset name (``sim_assets/imu``) or a TOML file.
+
+    Returns:
+        The config.
+
+    Raises:
+        ConfigError: ``sampling.internal_rate_hz`` is not an even multiple of
+            ``sampling.output_fps``, or the preset is unknown or invalid.
+    """
     cfg = config if isinstance(config, ImuConfig) else load_preset(config)
     n = cfg.sampling.internal_rate_hz / cfg.sampling.output_fps
     if abs(n - round(n)) > 1e-9 or round(n) % 2:
@@ -71,12 +82,23 @@ class SensorOutputs:
 
 
 def random_streams(seed: int) -> dict[str, np.random.Generator]:
-    """One independent generator per random part of the simulator (``RNG_STREAMS``)."""
+    """One independent generator per random part of the simulator (``RNG_STREAMS``), spawned
+    from ``seed``: ``{stream name: Generator}``.
+    """
     return {k: np.random.default_rng(s) for k, s in zip(RNG_STREAMS, np.random.SeedSequence(seed).spawn(len(RNG_STREAMS)))}
 
 
 def output_times(cfg: ImuConfig, duration_s: float, rng: np.random.Generator) -> np.ndarray:
-    """``(K,)`` times of the output samples over ``duration_s`` (clock offset and jitter included)."""
+    """The times of the output samples, clock offset and jitter included.
+
+    Args:
+        cfg: the config (``sampling.output_fps`` Hz, ``timing.offset_s`` / ``jitter_s`` s).
+        duration_s: the motion's duration, seconds.
+        rng: the jitter draws.
+
+    Returns:
+        ``(K,)`` video times, seconds, K = floor(duration fps) + 1.
+    """
     fps = cfg.sampling.output_fps
     k = int(np.floor(duration_s * fps + 1e-9)) + 1
     return np.arange(k) / fps + cfg.timing.offset_s + rng.normal(0.0, cfg.timing.jitter_s, k)
@@ -100,6 +122,14 @@ def simulate_imus(motion: Motion, config: ImuConfig | str | Path = "xsens", seed
         assumed_pose: ``(J, 4)`` wxyz local rotations of the pose the calibration assumes
             the performer holds (the ideal T-pose, :func:`synthcap.motion.tpose.tpose_pose`);
             None: the pose held in the motion, known exactly.
+
+    Returns:
+        The :class:`ImuReadings` at ``config.sampling.output_fps`` (lost samples NaN), with the
+        T-pose calibration when ``calibrate``.
+
+    Raises:
+        ConfigError: a bad config or preset name.
+        NameTableError: the rig has no name table.
     """
     cfg = resolve_config(config)
     rng = random_streams(seed)
@@ -154,6 +184,8 @@ def simulate_take_imus(motion: Motion, config: ImuConfig | str | Path = "xsens",
     Args:
         motion: the motion without calibration pose (any rig with a name table).
         config, seed: as :func:`simulate_imus`.
+        tpose_seconds: seconds of T-pose held before the motion.
+        blend_seconds: seconds of the move from the T-pose into the motion's first frame.
 
     Returns:
         The readings (frame 0 at the T-pose's start) and the motion that was simulated (the
@@ -187,6 +219,9 @@ def simulate_sites(traj: SiteTrajectory, cfg: ImuConfig, t_imu: np.ndarray, rng:
         t_imu: ``(K,)`` output sample times (:func:`output_times`).
         rng: the streams of :func:`random_streams`.
         static: the take starts with this many samples at rest (None: the filter finds out).
+
+    Returns:
+        The :class:`SensorOutputs` at ``t_imu`` (no dropouts, no calibration).
     """
     splines = SiteSplines(traj)
     (acc, gyro), gyro_errors = _inertial_outputs(cfg, splines, t_imu, rng)

@@ -20,7 +20,14 @@ from synthcap.vision.voxel_grid import VoxelGrid
 
 
 class FrameHull:
-    """Per-frame PVH for one camera set, computed on ``device`` (the images are moved there)."""
+    """Per-frame PVH for one camera set, centred by :class:`MatteCentring`, computed on
+    ``device`` (the images are moved there).
+
+    Args:
+        cameras: the ``V`` views, at the images' size.
+        grid: the volume's grid; None: the default :class:`VoxelGrid`.
+        device: the torch device.
+    """
 
     def __init__(self, cameras, grid: VoxelGrid | None = None, device: torch.device | str = "cpu"):
         self.grid = grid if grid is not None else VoxelGrid()
@@ -43,7 +50,9 @@ class FrameHull:
         return result.occupancy[0], np.asarray(result.centres[0].cpu(), np.float64)
 
     def of_sample(self, sample) -> tuple[np.ndarray, np.ndarray]:
-        """The volume ``(1 + C, X, Y, Z)`` as numpy float32 and its centre, for a
-        :class:`~synthcap.data.sample.Sample` (what take writers store)."""
+        """The volume and its centre for ``sample``, a :class:`~synthcap.data.sample.Sample` (what
+        take writers store): ``(1 + C, X, Y, Z)`` numpy float32 occupancy and the ``(3,)`` centre,
+        world metres.
+        """
         volume, centre = self(sample.mattes, sample.semantic)
         return volume.cpu().numpy(), centre
