@@ -13,7 +13,10 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from synthcap.errors import ConfigError, SynthcapError
+from synthcap.motion.joint_sets import find_name_table
 
 # Inclusive ranges of numeric options: the procedural motions' 10 minutes bound the demo; a
 # T-pose prefix of a minute is far more than calibration needs; seeds are 32-bit.
@@ -53,8 +56,7 @@ def _add_replay(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_replay(args: argparse.Namespace) -> int:
-    import numpy as np
-
+    # deferred: the humanoid and the replay load mujoco and dm_control, the motion readers scipy
     from synthcap.body.humanoid import build_humanoid_for_motion, standing_frame
     from synthcap.motion.sources import load_motion
     from synthcap.replay import KinematicReplay
@@ -82,10 +84,6 @@ def _run_replay(args: argparse.Namespace) -> int:
 
 
 def _write_joints(path: Path, motion, result) -> None:
-    import numpy as np
-
-    from synthcap.motion.joint_sets import find_name_table
-
     arrays = {
         "joint_names": np.array(motion.skeleton.names),
         "joint_positions": result.joint_positions,
@@ -117,7 +115,7 @@ def _add_demo(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_demo(args: argparse.Namespace) -> int:
-    from synthcap.render.demo import render_demo
+    from synthcap.render.demo import render_demo  # deferred: mujoco, dm_control and cv2 are heavy
 
     check_options(args, "seconds", "seed")
     written = render_demo(args.out, seconds=args.seconds, seed=args.seed)
@@ -146,7 +144,7 @@ def _add_imu(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_imu(args: argparse.Namespace) -> int:
-    from synthcap.imu.take import simulate_take
+    from synthcap.imu.take import simulate_take  # deferred: matplotlib and scipy are heavy
 
     check_options(args, "tpose_seconds", "skip_frames", "seed")
     readings, paths = simulate_take(
@@ -160,6 +158,7 @@ def _run_imu(args: argparse.Namespace) -> int:
 
 
 def _add_dataset_commands(sub: argparse._SubParsersAction) -> None:
+    # deferred: these modules load torch, cv2, h5py and mujoco; ``import synthcap.cli`` stays light
     from synthcap.datasets.totalcapture.export import add_export_parser
     from synthcap.synth.generate import add_generate_parser
     from synthcap.data.inspect_take import add_inspect_parser

@@ -68,7 +68,7 @@ def cpu_features() -> frozenset[str]:
     """The :data:`FEATURES` this CPU has (cached: they do not change while running)."""
     flags = set(_cpuinfo().get("flags", "").split())
     found = {f for f in FEATURES if f in flags}
-    import torch
+    import torch  # deferred: torch is heavy (load_line and load_average do without it)
 
     for query, feature in _TORCH_QUERIES.items():
         check = getattr(torch.cpu, query, None)
@@ -87,7 +87,7 @@ def load_average() -> tuple[float, float, float] | None:
 
 def host() -> Host:
     """The :class:`Host` this process runs on, now (the load changes between calls)."""
-    import torch
+    import torch  # deferred: torch is heavy (load_line and load_average do without it)
 
     model = _cpuinfo().get("model name") or platform.processor() or platform.machine() or "unknown CPU"
     usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
@@ -104,7 +104,7 @@ def describe(h: Host | None = None) -> str:
     """One line naming the host, e.g. ``host: AMD EPYC, 2 CPUs (2 usable); ISA avx2 fma
     (no avx512f avx512_vnni ...); torch 2.13.0 AVX2 kernels, 1 thread; no GPU; load average
     1.52 2.31 1.80 (1/5/15 min)``."""
-    import torch
+    import torch  # deferred: torch is heavy (load_line and load_average do without it)
 
     h = host() if h is None else h
     has = [f for f in FEATURES if f in h.features]

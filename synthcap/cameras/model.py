@@ -327,21 +327,21 @@ class _Params:
 
     @staticmethod
     def _torch_converter(like: Array):
-        import torch
+        import torch  # deferred: torch is heavy (only torch inputs get here)
 
         dtype = like.dtype if like.dtype.is_floating_point else torch.float64
         return lambda a: torch.as_tensor(a, dtype=dtype, device=like.device)
 
     def where(self, mask: Array, a: Array, b: float) -> Array:
         if self.is_torch:
-            import torch
+            import torch  # deferred: torch is heavy (only torch inputs get here)
 
             return torch.where(mask, a, torch.as_tensor(b, dtype=a.dtype, device=a.device))
         return np.where(mask, a, b)
 
     def stack(self, arrays: Sequence[Array]) -> Array:
         if self.is_torch:
-            import torch
+            import torch  # deferred: torch is heavy (only torch inputs get here)
 
             return torch.stack(list(arrays), dim=-1)
         return np.stack(arrays, axis=-1)

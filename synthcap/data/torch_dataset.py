@@ -53,7 +53,7 @@ import numpy as np
 import torch
 from torch.utils.data import BatchSampler, DataLoader, Dataset, RandomSampler, SequentialSampler, get_worker_info
 
-from synthcap.data.hdf5_take import take_paths
+from synthcap.data.hdf5_take import open_take, take_paths
 from synthcap.data.sample import Take, select_joints
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.motion.joint_sets import JOINT_SETS
@@ -67,8 +67,6 @@ UNIT_SCALED = ("mattes", "semantic")
 
 
 def _open(path: Path) -> Take:
-    from synthcap.data.hdf5_take import open_take
-
     return open_take(path)
 
 

@@ -16,6 +16,7 @@ from typing import Any, Sequence
 
 import mujoco
 import numpy as np
+from dm_control import mjcf
 
 from synthcap.errors import ConfigError
 from synthcap.render.plates import TextureSpec, png_bytes, texture_image
@@ -90,8 +91,6 @@ def random_appearance(segment_names: Sequence[str], seed: int | np.random.Genera
 
 def add_fabric_materials(mjcf_root: Any) -> None:
     """Add the FABRICS textures and materials (named ``fabric_<name>``) to an mjcf model."""
-    from dm_control import mjcf
-
     rng = np.random.default_rng(0)  # fabrics are fixed; the outfit randomises colour and choice
     for spec in FABRICS:
         png = mjcf.Asset(contents=png_bytes(texture_image(spec, rng)), extension=".png")

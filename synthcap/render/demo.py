@@ -15,6 +15,7 @@ Output files in ``out_dir``:
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
@@ -24,7 +25,7 @@ import numpy as np
 
 from synthcap.body.humanoid import build_humanoid
 from synthcap.cameras import load_rig, write_calibration
-from synthcap.motion.procedural import default_motion
+from synthcap.motion.procedural import default_motion, default_skeleton
 from synthcap.render.contact_sheet import contact_sheet, write_contact_sheet
 from synthcap.render.pool import DEFAULT_WORKERS, RenderPool
 from synthcap.render.renderer import DEFAULT_HEIGHT, DEFAULT_WIDTH, RenderConfig
@@ -59,8 +60,6 @@ def default_scene(
     shape: str = "male",
 ) -> Scene:
     """The built-in TC21 skeleton's humanoid in ``plate`` seen by ``rig`` at ``width x height``."""
-    from synthcap.motion.procedural import default_skeleton
-
     humanoid = build_humanoid(default_skeleton(), shape)
     cameras = load_rig(rig, width, height)
     return build_scene(humanoid, cameras, SceneConfig(plate=plate, plate_seed=seed, appearance_seed=seed))
@@ -77,8 +76,6 @@ def render_demo(
     workers: int = DEFAULT_WORKERS,
 ) -> DemoResult:
     """Render ``seconds`` of the default walk through ``rig``; see the module doc for the files."""
-    import time
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     scene = default_scene(rig, plate, width, height, seed)

@@ -16,7 +16,9 @@ from pathlib import Path
 from typing import Sequence
 
 import h5py
+from tqdm import tqdm
 
+from synthcap.cameras import read_calibration
 from synthcap.data.hdf5_take import TAKE_SUFFIX, is_complete, write_take
 from synthcap.datasets.totalcapture.layout import TotalCaptureIndex, discover, normal_subject
 from synthcap.datasets.totalcapture.options import TotalCaptureOptions
@@ -61,8 +63,6 @@ def _readable(index: TotalCaptureIndex, key: SequenceKey, options: TotalCaptureO
     src = index.sources[key]
     if src.calibration is None:
         return src.missing()
-    from synthcap.cameras import read_calibration
-
     numbers, _ = select_cameras(read_calibration(src.calibration), options.cameras, 0, src.calibration)
     return missing_files(src, numbers, options) + list(src.duplicates)
 
@@ -121,7 +121,5 @@ def import_totalcapture(root: str | Path, cache_dir: str | Path, sequences: Sequ
 def _write(path: Path, take: TotalCaptureTake, progress: bool) -> Path:
     if not progress:
         return write_take(path, take)
-    from tqdm import tqdm
-
     with tqdm(total=take.num_frames, desc=take.info.name, unit="frame") as bar:
         return write_take(path, take, progress=bar.update)

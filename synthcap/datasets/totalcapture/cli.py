@@ -6,7 +6,9 @@ import argparse
 import dataclasses
 from pathlib import Path
 
+from synthcap.datasets.totalcapture.layout import discover
 from synthcap.datasets.totalcapture.options import IMU_CALIBRATIONS, MATTE_SOURCES, TotalCaptureOptions
+from synthcap.errors import ConfigError
 
 
 def _cameras(text: str) -> tuple[int, ...]:
@@ -94,8 +96,8 @@ def options_from_args(args: argparse.Namespace) -> TotalCaptureOptions:
 
 
 def _run_import(args: argparse.Namespace) -> int:
+    # deferred: the cache loads torch, cv2 and h5py, and this module is on the CLI parser path
     from synthcap.datasets.totalcapture.cache import import_totalcapture
-    from synthcap.datasets.totalcapture.layout import discover
 
     index = discover(args.root)
     print(f"found       {len(index.sequences)} sequence(s) under {args.root} ({index.layout} layout)")
@@ -107,8 +109,6 @@ def _run_import(args: argparse.Namespace) -> int:
             print(f"sequence    {subject} {sequence}" + (f"   {kind}" if kind else ""))
         return 0
     if args.out is None:
-        from synthcap.errors import ConfigError
-
         raise ConfigError("import-totalcapture: --out CACHE is needed to import (only --list works without it)")
     options = options_from_args(args)
     if options.width == 0 and options.pvh:

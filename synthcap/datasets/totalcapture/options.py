@@ -102,6 +102,7 @@ class TotalCaptureOptions:
         if self.imu_calibration not in IMU_CALIBRATIONS:
             raise ConfigError(
                 f"TotalCaptureOptions.imu_calibration must be one of {IMU_CALIBRATIONS}, got {self.imu_calibration!r}")
+        # deferred: vision.semantic loads cv2 and mujoco, and the options are on the CLI parser path
         from synthcap.vision.semantic import MODES, check_missing
 
         if self.semantic_mode not in MODES:

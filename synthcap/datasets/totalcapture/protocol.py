@@ -27,6 +27,7 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
+from synthcap.datasets.totalcapture.layout import discover
 from synthcap.datasets.totalcapture.options import TotalCaptureOptions
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.motion.joint_sets import JOINT_SETS
@@ -212,8 +213,8 @@ def import_split(root: str | Path, cache: str | Path, protocol: Protocol, option
     2D detections (``options.detections``) belong to one sequence each, so with several
     sequences the source must name them by a placeholder (:func:`sequence_detections`, e.g.
     ``openpose/{take}`` or ``detections/{take}.npz``)."""
+    # deferred: the cache loads torch, cv2 and h5py; the split tables here are read without them
     from synthcap.datasets.totalcapture.cache import import_totalcapture
-    from synthcap.datasets.totalcapture.layout import discover
 
     index = discover(root)
     pairs = protocol.sequences(index.sequences)

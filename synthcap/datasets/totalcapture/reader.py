@@ -51,7 +51,9 @@ from synthcap.imu.readings import ImuCalibration
 from synthcap.motion.joint_sets import IMU_NAMES, IMU_SEGMENTS, TC21
 from synthcap.motion.totalcapture_gt import TOTALCAPTURE_FPS, read_totalcapture_gt
 from synthcap.npz_input import NpzArrays
+from synthcap.vision.frame_hull import FrameHull
 from synthcap.vision.matting import SubtractionConfig, background_subtraction_matte
+from synthcap.vision.semantic import channel_names, semantic_channels_from_detections
 
 SOURCE = "totalcapture"
 PLATE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp")
@@ -218,9 +220,7 @@ class TotalCaptureTake:
         self._plates: list[np.ndarray] | None = None
         self._hull = None
         if options.pvh and not self.imu_only:
-            from synthcap.vision.frame_hull import FrameHull  # the synthetic takes' per-frame PVH
-
-            self._hull = FrameHull(self.cameras)
+            self._hull = FrameHull(self.cameras)  # the synthetic takes' per-frame PVH
 
     # ------------------------------------------------------------------ setup
     @property
@@ -281,8 +281,6 @@ class TotalCaptureTake:
                               f"({(window.stop - window.start) / TOTALCAPTURE_FPS:.1f} s): {exc}; {fix}") from None
 
     def _info(self, calibration: ImuCalibration, imu: _ImuData) -> TakeInfo:
-        from synthcap.vision.semantic import channel_names
-
         src, opts = self.sources, self.options
         semantic = () if self.detections is None else channel_names(opts.semantic_mode, self.detections.joint_names)
         files = {k: str(getattr(src, k)) for k in ("calibration", "gt_pos", "gt_ori", "sensors", "aux", "imu_ref", "imu_bone")
@@ -375,8 +373,6 @@ class TotalCaptureTake:
     def _sample(self, t: int, video_frame: int | None, images: dict[str, np.ndarray], plates) -> Sample:
         semantic = None
         if self.detections is not None:
-            from synthcap.vision.semantic import semantic_channels_from_detections
-
             det = self.detections.at(video_frame, self.cameras, self.native)
             w, h = self.sizes[0]
             o = self.options
