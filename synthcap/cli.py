@@ -29,7 +29,17 @@ OPTION_RANGES: dict[str, tuple[float, float]] = {
 
 
 def check_options(args: argparse.Namespace, *names: str) -> None:
-    """Raise ConfigError naming ``--option`` and its range for a value outside :data:`OPTION_RANGES`."""
+    """Check numeric command-line options against :data:`OPTION_RANGES`.
+
+    Args:
+        args: the parsed command line.
+        *names: the option attributes to check (``"seconds"``, ``"seed"``, ...), each a key of
+            :data:`OPTION_RANGES`.
+
+    Raises:
+        ConfigError: a value lies outside its inclusive range or is NaN; the message names
+            ``--option`` and the range.
+    """
     for name in names:
         lo, hi = OPTION_RANGES[name]
         value = getattr(args, name)
@@ -189,6 +199,11 @@ COMMANDS = (_add_replay, _add_imu, _add_demo, _add_dataset_commands)
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``synthcap`` argument parser with every subcommand (each sets ``func``, its job).
+
+    Returns:
+        The parser; building it imports the dataset, training and evaluation commands' modules.
+    """
     parser = argparse.ArgumentParser(
         prog="synthcap",
         description="Simulated multi-view video + IMU capture of a MuJoCo humanoid, and the "
@@ -201,6 +216,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the ``synthcap`` command.
+
+    Sets ``MUJOCO_GL=egl`` unless the environment names another backend, parses ``argv`` and
+    runs the subcommand's job.
+
+    Args:
+        argv: the arguments after the program name; None takes ``sys.argv[1:]``.
+
+    Returns:
+        The exit status: the job's (0 on success), 2 when it raised a
+        :class:`~synthcap.errors.SynthcapError` (printed as one line on stderr,
+        ``synthcap <cmd>: error: ...``). argparse exits with 2 itself on a bad command line.
+    """
     # Offscreen EGL unless the user chose another backend; must precede any mujoco import.
     os.environ.setdefault("MUJOCO_GL", "egl")
     args = build_parser().parse_args(argv)

@@ -23,9 +23,18 @@ _MIN_COLLECTION = 4096  # libhdf5 never writes a smaller collection
 
 
 def check_global_heaps(path: str | Path) -> None:
-    """Raise :class:`InputFormatError` (file, byte offset) if a global heap collection of
-    ``path`` holds an object libhdf5 would loop on. Missing or empty files pass (h5py
-    reports those itself). Costs one scan of the file for the collection signature."""
+    """Refuse an HDF5 file whose global heap would make libhdf5 loop forever.
+
+    Missing or empty files pass (h5py reports those itself). Costs one scan of the file for
+    the collection signature.
+
+    Args:
+        path: the HDF5 file.
+
+    Raises:
+        InputFormatError: a global heap collection of ``path`` holds a free-space object of
+            size 0 (the message gives the collection's and the object's byte offsets).
+    """
     path = Path(path)
     try:
         with path.open("rb") as fh:

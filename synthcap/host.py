@@ -101,9 +101,17 @@ def _load_text(load: tuple[float, float, float] | None) -> str:
 
 
 def describe(h: Host | None = None) -> str:
-    """One line naming the host, e.g. ``host: AMD EPYC, 2 CPUs (2 usable); ISA avx2 fma
-    (no avx512f avx512_vnni ...); torch 2.13.0 AVX2 kernels, 1 thread; no GPU; load average
-    1.52 2.31 1.80 (1/5/15 min)``."""
+    """One line naming the host.
+
+    E.g. ``host: AMD EPYC, 2 CPUs (2 usable); ISA avx2 fma (no avx512f avx512_vnni ...); torch
+    2.13.0 AVX2 kernels, 1 thread; no GPU; load average 1.52 2.31 1.80 (1/5/15 min)``.
+
+    Args:
+        h: the host to describe; None measures this one now (:func:`host`).
+
+    Returns:
+        The line, without a newline.
+    """
     import torch  # deferred: torch is heavy (load_line and load_average do without it)
 
     h = host() if h is None else h

@@ -60,7 +60,11 @@ class NpzArrays:
         return key in self._data.files
 
     def __getitem__(self, key: str) -> np.ndarray:
-        """The array ``key``; ``error`` when it is absent or damaged."""
+        """The array ``key``, read now.
+
+        Raises:
+            error: the file has no array ``key``, or its member is damaged.
+        """
         if key not in self._data.files:
             shown = ", ".join(sorted(self._data.files)[:8]) or "none"
             raise self.error(f"{self.what} lacks the array {key!r} (has {shown})", self.path)
@@ -71,10 +75,15 @@ class NpzArrays:
                              self.path) from None
 
     def get(self, key: str, default: np.ndarray | None = None) -> np.ndarray | None:
-        """The array ``key`` if present, else ``default``."""
+        """The array ``key`` if the file has it, else ``default``.
+
+        Raises:
+            error: the member is damaged.
+        """
         return self[key] if key in self else default
 
     def close(self) -> None:
+        """Close the file (also done on leaving a ``with`` block)."""
         self._data.close()
 
     def __enter__(self) -> "NpzArrays":
@@ -86,7 +95,21 @@ class NpzArrays:
 
 def read_npz(path: str | Path, what: str = "npz file", error: type[InputFormatError] = InputFormatError,
              keys: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
-    """Every array of ``path`` (or those of ``keys``, each required) as a dict, read now."""
+    """Arrays of an ``.npz`` file as a dict, read now (pickles refused).
+
+    Args:
+        path: the file.
+        what: what the file is, for the messages (``"predictions file"``).
+        error: the :class:`~synthcap.errors.InputFormatError` subclass to raise.
+        keys: the arrays to read, each required; None reads every array.
+
+    Returns:
+        ``{name: array}`` in file order (or in the order of ``keys``).
+
+    Raises:
+        error: a missing file, a file that is not an ``.npz``, a damaged archive or member, or a
+            key of ``keys`` it lacks.
+    """
     with NpzArrays(path, what, error) as data:
         return {k: data[k] for k in (data.files if keys is None else keys)}
 

@@ -24,8 +24,22 @@ MAX_INT_DIGITS = 18  # fits int64: longer "whole numbers" are refused instead of
 
 
 def read_text(path: str | Path, error: type[InputFormatError], what: str = "file", encoding: str = "utf-8-sig") -> str:
-    """The text of ``path``; a missing / unreadable file or a byte that is not ``encoding``
-    raises ``error`` naming the file (and the line of the bad byte)."""
+    """The text of a data file, decoded strictly.
+
+    Args:
+        path: the file.
+        error: the :class:`~synthcap.errors.InputFormatError` subclass to raise
+            (``MotionFormatError`` for a BVH, ...).
+        what: what the file is, for the message (``"BVH file"``).
+        encoding: the codec; the default ``utf-8-sig`` drops a byte-order mark.
+
+    Returns:
+        The decoded text.
+
+    Raises:
+        error: the file is missing or unreadable, or holds a byte that is not ``encoding``
+            (the message names the line and column of that byte).
+    """
     path = Path(path)
     try:
         data = path.read_bytes()
@@ -45,27 +59,57 @@ def read_text(path: str | Path, error: type[InputFormatError], what: str = "file
 
 
 def parse_int(token: str) -> int | None:
-    """The whole number written in ``token`` (optional sign, ASCII digits), else None."""
+    """The whole number written in ``token``: an optional sign and at most :data:`MAX_INT_DIGITS`
+    ASCII digits.
+
+    Args:
+        token: one whitespace-free token.
+
+    Returns:
+        The number, or None if ``token`` is anything else.
+    """
     if len(token) > MAX_INT_DIGITS + 1 or not _INT.fullmatch(token):
         return None
     return int(token)
 
 
 def parse_count(token: str) -> int | None:
-    """A count: ASCII digits only (no sign), else None."""
+    """A count: ASCII digits only (no sign, at most :data:`MAX_INT_DIGITS`).
+
+    Args:
+        token: one whitespace-free token.
+
+    Returns:
+        The count (``>= 0``), or None if ``token`` is anything else.
+    """
     value = parse_int(token)
     return value if value is not None and token[0] not in "+-" else None
 
 
 def parse_float(token: str) -> float | None:
-    """The number written in ``token`` (decimal or exponent form, ``nan``, ``inf``), else None."""
+    """The number written in ``token``: ASCII decimal or exponent form, ``nan``, ``inf``,
+    ``infinity`` (any case).
+
+    Args:
+        token: one whitespace-free token.
+
+    Returns:
+        The number, or None if ``token`` is anything else.
+    """
     if not _FLOAT.fullmatch(token):
         return None
     return float(token)
 
 
 def parse_floats(tokens: list[str]) -> list[float] | None:
-    """Every token as a number (:func:`parse_float`), or None if any is not one."""
+    """Every token as a number (:func:`parse_float`).
+
+    Args:
+        tokens: whitespace-free tokens.
+
+    Returns:
+        The numbers in order, or None if any token is not one.
+    """
     out = []
     for token in tokens:
         value = parse_float(token)
@@ -76,6 +120,13 @@ def parse_floats(tokens: list[str]) -> list[float] | None:
 
 
 def all_numbers(tokens: list[str]) -> bool:
-    """True if every token is a number in the sense of :func:`parse_float` (one regex pass: fast
-    on the hundreds of thousands of tokens of a motion file)."""
+    """Whether every token is a number in the sense of :func:`parse_float` (one regex pass: fast
+    on the hundreds of thousands of tokens of a motion file).
+
+    Args:
+        tokens: whitespace-free tokens.
+
+    Returns:
+        True if all are numbers (also for no tokens).
+    """
     return not tokens or _FLOATS.fullmatch(" ".join(tokens)) is not None

@@ -54,19 +54,42 @@ class JointTrust:
 
     @classmethod
     def full(cls, frames: int, joints: int) -> "JointTrust":
-        """Everything trusted (a stream with no failure mode of its own)."""
+        """Everything trusted (a stream with no failure mode of its own).
+
+        Args:
+            frames: ``T``.
+            joints: ``J``.
+
+        Returns:
+            A trust with ``valid`` all True and ``confidence`` all 1, both ``(T, J)``.
+        """
         return cls(np.ones((frames, joints), bool), np.ones((frames, joints), np.float32))
 
     @property
     def shape(self) -> tuple[int, int]:
+        """``(T, J)``: frames and joints."""
         return self.valid.shape  # type: ignore[return-value]
 
     def joints(self, index: np.ndarray) -> "JointTrust":
-        """The trust of the joints ``index`` (e.g. TC21 -> tc17 by :func:`~synthcap.data.sample.joint_indices`)."""
+        """The trust of some joints (e.g. TC21 -> tc17 by :func:`~synthcap.data.sample.joint_indices`).
+
+        Args:
+            index: ``(K,)`` joint indices (or a bool mask over ``J``).
+
+        Returns:
+            A ``(T, K)`` trust.
+        """
         return JointTrust(self.valid[:, index], self.confidence[:, index])
 
     def frames(self, index) -> "JointTrust":
-        """The trust of frames ``index`` (a slice or indices)."""
+        """The trust of some frames.
+
+        Args:
+            index: a slice or ``(N,)`` frame indices.
+
+        Returns:
+            A ``(N, J)`` trust.
+        """
         return JointTrust(self.valid[index], self.confidence[index])
 
     def share(self) -> float:
@@ -75,14 +98,35 @@ class JointTrust:
 
 
 def concatenate(parts: list[JointTrust]) -> JointTrust:
-    """Frames of several chunks, in order."""
+    """The trust of several chunks of frames, in order.
+
+    Args:
+        parts: trusts with the same ``J``.
+
+    Returns:
+        One trust of all their frames.
+    """
     return JointTrust(np.concatenate([p.valid for p in parts]), np.concatenate([p.confidence for p in parts]))
 
 
 def over_lookback(trust: JointTrust, lookback: int, before: JointTrust | None = None) -> JointTrust:
-    """The trust of an LSTM over the window of ``lookback`` frames ending at each frame: the
-    frame-wise minimum (valid: all) over the window (shorter at the start). ``before``: the
-    last ``lookback - 1`` frames preceding ``trust`` (streaming in chunks)."""
+    """The trust of an LSTM over the window of ``lookback`` frames ending at each frame.
+
+    Each output frame is the frame-wise minimum over its window (valid: all valid); the window
+    is shorter at the start.
+
+    Args:
+        trust: the input stream's ``(T, J)`` trust.
+        lookback: window length (frames, ``>= 1``).
+        before: the up to ``lookback - 1`` frames preceding ``trust`` (streaming in chunks);
+            None at the start of a take.
+
+    Returns:
+        A ``(T, J)`` trust.
+
+    Raises:
+        ValueError: ``lookback < 1``.
+    """
     if lookback < 1:
         raise ValueError(f"lookback must be >= 1, got {lookback}")
     head = 0 if before is None else len(before.valid)
@@ -105,6 +149,14 @@ class LookbackTrust:
         self._last: JointTrust | None = None
 
     def push(self, trust: JointTrust) -> JointTrust:
+        """The :func:`over_lookback` trust of the next frames.
+
+        Args:
+            trust: the next ``(N, J)`` frames of the input stream's trust.
+
+        Returns:
+            Their ``(N, J)`` trust, windows reaching back into earlier pushes.
+        """
         out = over_lookback(trust, self.lookback, self._last)
         tail = trust if self._last is None else concatenate([self._last, trust])
         self._last = tail.frames(slice(max(0, len(tail.valid) - (self.lookback - 1)), None))
@@ -112,12 +164,20 @@ class LookbackTrust:
 
 
 def trust_keys(take: str) -> tuple[str, str]:
-    """The keys of a take's ``valid`` and ``confidence`` arrays in a predictions ``.npz``."""
+    """The keys of a take's trust arrays in a predictions ``.npz``.
+
+    Args:
+        take: the take's key (its joints' array name).
+
+    Returns:
+        ``("<take>/valid", "<take>/confidence")``.
+    """
     return f"{take}/valid", f"{take}/confidence"
 
 
 def is_trust_key(key: str) -> bool:
-    """Whether a predictions-file key is a trust array (not a take's joints)."""
+    """Whether the predictions-file key ``key`` names a trust array (``.../valid``,
+    ``.../confidence``), not a take's joints."""
     return key.endswith("/valid") or key.endswith("/confidence")
 
 
