@@ -125,9 +125,20 @@ def _read_camera(lines: _Lines, index: int, order: int) -> Camera:
 def read_calibration(path: str | Path) -> list[Camera]:
     """Cameras ``cam1 .. camN`` of a TotalCapture ``calibration.cal`` file.
 
-    Raises CalibrationFormatError naming the file, line and camera index for a truncated
-    file, non-numeric values, an improper rotation (det != +1 or not orthonormal), a
-    principal point outside the image, or a header count that disagrees with the file.
+    Args:
+        path: the file.
+
+    Returns:
+        The cameras in file order: intrinsics in pixels at the image size of each camera's
+        bounds line, ``x_cam = R x_world + t`` with ``t`` in metres, in the file's world frame
+        (TotalCapture's is Y-up: see :meth:`Camera.in_world`).
+
+    Raises:
+        CalibrationFormatError: naming the file, line and camera index, for an unreadable or
+            truncated file, non-numeric or non-finite values, an improper rotation (det != +1
+            or not orthonormal), a principal point outside the image, higher distortion
+            coefficients that are not 0, values beyond the physical limits of the module doc,
+            or a header count that disagrees with the file.
     """
     path = Path(path)
     lines = _Lines(read_text(path, CalibrationFormatError, "calibration file"), path)
@@ -147,7 +158,18 @@ def read_calibration(path: str | Path) -> list[Camera]:
 
 
 def format_calibration(cameras: Sequence[Camera]) -> str:
-    """The text of a ``calibration.cal`` file for ``cameras`` (distortion order 1)."""
+    """The text of a ``calibration.cal`` file for ``cameras`` (distortion order 1, floats in
+    shortest round-trip form).
+
+    Args:
+        cameras: one or more cameras (names are not stored).
+
+    Returns:
+        The file's text, ending in a newline.
+
+    Raises:
+        ValueError: ``cameras`` is empty.
+    """
     if not cameras:
         raise ValueError("cannot write a calibration file without cameras")
 
@@ -165,5 +187,14 @@ def format_calibration(cameras: Sequence[Camera]) -> str:
 
 
 def write_calibration(path: str | Path, cameras: Sequence[Camera]) -> None:
-    """Write ``cameras`` to ``path`` in TotalCapture's format (names are not stored)."""
+    """Write ``cameras`` to ``path`` in TotalCapture's format (:func:`format_calibration`).
+
+    Args:
+        path: the file to write (replaced if it exists).
+        cameras: one or more cameras (names are not stored).
+
+    Raises:
+        ValueError: ``cameras`` is empty.
+        OSError: the file cannot be written.
+    """
     Path(path).write_text(format_calibration(cameras))

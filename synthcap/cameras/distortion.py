@@ -82,14 +82,38 @@ def _remap(image: np.ndarray, camera: Camera, direction: str, interpolation: Int
 
 
 def distort_image(image: np.ndarray, camera: Camera, interpolation: Interpolation = "linear") -> np.ndarray:
-    """Warp a pinhole render ``(H, W[, C])`` to the distorted image of ``camera``.
+    """Warp a pinhole render to the distorted image of ``camera``.
 
-    ``interpolation``: "linear" for RGB and soft mattes, "nearest" for label images (any
-    dtype). ``camera`` must be at the image's resolution. Returns a new array.
+    Args:
+        image: ``(H, W)`` or ``(H, W, C)`` pinhole image at the camera's resolution (any number
+            of channels).
+        camera: the camera, at ``W x H`` (scale it with :meth:`Camera.scaled` first).
+        interpolation: ``"linear"`` for RGB and soft mattes (uint8, uint16, int16, float32,
+            float64), ``"nearest"`` for label images (any dtype).
+
+    Returns:
+        A new array of the shape and dtype of ``image``; pixels whose source lies outside the
+        pinhole image are 0; a copy when ``k1 == 0``.
+
+    Raises:
+        ValueError: the image size does not match the camera, an unknown ``interpolation``, or
+            linear interpolation of a dtype OpenCV cannot remap.
     """
     return _remap(image, camera, "distort", interpolation)
 
 
 def undistort_image(image: np.ndarray, camera: Camera, interpolation: Interpolation = "linear") -> np.ndarray:
-    """Inverse of :func:`distort_image`: a distorted image back to the pinhole image."""
+    """Inverse of :func:`distort_image`: a distorted image back to the pinhole image.
+
+    Args:
+        image: ``(H, W)`` or ``(H, W, C)`` distorted image at the camera's resolution.
+        camera: the camera, at ``W x H``.
+        interpolation: as for :func:`distort_image`.
+
+    Returns:
+        A new array of the shape and dtype of ``image``.
+
+    Raises:
+        ValueError: as for :func:`distort_image`.
+    """
     return _remap(image, camera, "undistort", interpolation)

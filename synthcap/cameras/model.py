@@ -52,7 +52,16 @@ class Projection(NamedTuple):
 
 
 def rotation_problem(R: np.ndarray, tolerance: float = ROTATION_TOLERANCE) -> str | None:
-    """Describe why ``R`` is not a proper rotation matrix, or return None if it is one."""
+    """Why ``R`` is not a proper rotation matrix, if it is not one.
+
+    Args:
+        R: the candidate ``(3, 3)`` matrix.
+        tolerance: allowed ``|det R - 1|`` and ``max |R R^T - I|``.
+
+    Returns:
+        A one-line description of the problem (shape, non-finite entries, determinant,
+        orthonormality), or None for a proper rotation.
+    """
     R = np.asarray(R, dtype=np.float64)
     if R.shape != (3, 3):
         return f"rotation must be 3x3, got shape {R.shape}"
@@ -70,10 +79,22 @@ def rotation_problem(R: np.ndarray, tolerance: float = ROTATION_TOLERANCE) -> st
 def look_at_extrinsics(
     position: Sequence[float], target: Sequence[float], up: Sequence[float] = (0.0, 0.0, 1.0)
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Extrinsics ``(R, t)`` of a camera at ``position`` looking at ``target`` (world, metres).
+    """Extrinsics of a camera at ``position`` looking at ``target``.
 
     The image's "up" (negative camera y) is the projection of ``up`` onto the image plane.
-    Raises ValueError when the viewing direction is parallel to ``up`` or has zero length.
+
+    Args:
+        position: ``(3,)`` optical centre, world Z-up frame, metres.
+        target: ``(3,)`` point on the optical axis, world frame, metres.
+        up: ``(3,)`` world direction that appears upwards in the image.
+
+    Returns:
+        ``(R, t)``: ``(3, 3)`` world-to-camera rotation and ``(3,)`` translation (m), with
+        ``x_cam = R x_world + t`` in OpenCV axes.
+
+    Raises:
+        ValueError: ``position`` coincides with ``target``, or the viewing direction is
+            parallel to ``up``.
     """
     position = np.asarray(position, dtype=np.float64)
     forward = np.asarray(target, dtype=np.float64) - position
@@ -167,7 +188,24 @@ class Camera:
         k1: float = 0.0,
         up: Sequence[float] = (0.0, 0.0, 1.0),
     ) -> "Camera":
-        """A camera at ``position`` (world, metres) looking at ``target``."""
+        """A camera at ``position`` looking at ``target`` (see :func:`look_at_extrinsics`).
+
+        Args:
+            name: the camera's identifier.
+            position: ``(3,)`` optical centre, world Z-up frame, metres.
+            target: ``(3,)`` look-at point, world frame, metres.
+            fx: focal length along x (px); fy: along y (px).
+            cx: principal point x (px, pixel-centre convention); cy: y (px).
+            width: image width (px); height: image height (px).
+            k1: radial distortion on normalised coordinates.
+            up: ``(3,)`` world direction that appears upwards in the image.
+
+        Returns:
+            The camera.
+
+        Raises:
+            ValueError: a degenerate view (see :func:`look_at_extrinsics`) or invalid intrinsics.
+        """
         R, t = look_at_extrinsics(position, target, up)
         return cls(name, fx, fy, cx, cy, k1, R, t, width, height)
 
@@ -192,6 +230,13 @@ class Camera:
         Focal lengths scale by ``width / self.width`` and ``height / self.height``; the
         principal point scales in edge coordinates (``cx' + 0.5 = (cx + 0.5) s``), so a
         world point's pixel scales the same way. k1 (normalised coordinates) is unchanged.
+
+        Args:
+            width: new image width (px).
+            height: new image height (px).
+
+        Returns:
+            The rescaled camera (same name and extrinsics).
         """
         sx = width / self.width
         sy = height / self.height
@@ -206,21 +251,49 @@ class Camera:
         )
 
     def in_world(self, rotation: np.ndarray) -> "Camera":
-        """The same camera in a world whose coordinates are ``x' = rotation @ x`` (a proper
-        rotation, e.g. ``rotations.Y_UP_TO_Z_UP`` to carry a Y-up calibration into synthcap's
-        Z-up world): ``R' = R rotation^T``, ``t`` and the intrinsics unchanged."""
+        """The same camera in a world whose coordinates are ``x' = rotation @ x``.
+
+        ``R' = R rotation^T``; ``t`` and the intrinsics are unchanged (the optical centre moves
+        with the world).
+
+        Args:
+            rotation: ``(3, 3)`` proper rotation of the world frame, e.g.
+                ``rotations.Y_UP_TO_Z_UP`` to carry a Y-up calibration into synthcap's Z-up world.
+
+        Returns:
+            The camera in the new world frame.
+
+        Raises:
+            ValueError: the resulting ``R`` is not a proper rotation.
+        """
         return dataclasses.replace(self, R=np.asarray(self.R) @ np.asarray(rotation, dtype=np.float64).T)
 
     def project(self, points: Array, distort: bool = True) -> Projection:
-        """Project world points ``(..., 3)`` (numpy or torch) to pixels; see :class:`Projection`."""
+        """Project world points to pixels.
+
+        Args:
+            points: ``(..., 3)`` world points (Z-up, metres), numpy array or torch tensor.
+            distort: apply the radial distortion ``k1``.
+
+        Returns:
+            A :class:`Projection` with leading axes ``(...)``, of the kind, dtype and device of
+            ``points``.
+        """
         proj = CameraArray.from_cameras([self]).project(points, distort)
         return Projection(*(a[0] for a in proj))
 
     def backproject(self, pixels: Array, depth: Array, distort: bool = True) -> Array:
-        """World points ``(..., 3)`` at camera-frame depth ``z`` (metres) behind pixels ``(..., 2)``.
+        """World points at camera-frame depth behind pixels; inverse of :meth:`project`.
 
-        Inverse of :meth:`project` (pixels with ``distort=True`` are undistorted first, see
-        :func:`undistort_normalized` for the accuracy).
+        Args:
+            pixels: ``(..., 2)`` pixel coordinates ``(u, v)`` (pixel-centre convention), numpy or
+                torch.
+            depth: ``(...)`` camera-frame ``z`` (m) of each point.
+            distort: the pixels are distorted (undistorted first; see
+                :func:`undistort_normalized` for the accuracy).
+
+        Returns:
+            ``(..., 3)`` world points (Z-up, metres), of the kind of ``pixels``.
         """
         return CameraArray.from_cameras([self]).backproject(pixels[None], depth[None], distort)[0]
 
@@ -246,6 +319,17 @@ class CameraArray:
 
     @classmethod
     def from_cameras(cls, cameras: Sequence[Camera]) -> "CameraArray":
+        """Stack cameras, in order.
+
+        Args:
+            cameras: one or more cameras.
+
+        Returns:
+            The array of ``C = len(cameras)`` cameras.
+
+        Raises:
+            ValueError: ``cameras`` is empty.
+        """
         if not cameras:
             raise ValueError("CameraArray needs at least one camera")
 
@@ -280,10 +364,15 @@ class CameraArray:
         return -np.einsum("cji,cj->ci", self.R, self.t)
 
     def project(self, points: Array, distort: bool = True) -> Projection:
-        """Project world points ``(..., 3)`` into every camera: outputs are ``(C, ...)``.
+        """Project world points into every camera.
 
-        ``points`` may be a numpy array or a torch tensor; the outputs are of the same kind,
-        dtype and device.
+        Args:
+            points: ``(..., 3)`` world points (Z-up, metres), numpy array or torch tensor.
+            distort: apply each camera's radial distortion.
+
+        Returns:
+            A :class:`Projection` with leading axes ``(C, ...)``, of the kind, dtype and device of
+            ``points``.
         """
         lead = tuple(points.shape[:-1])
         flat = points.reshape(-1, 3)
@@ -300,7 +389,17 @@ class CameraArray:
         )
 
     def backproject(self, pixels: Array, depth: Array, distort: bool = True) -> Array:
-        """World points ``(C, ..., 3)`` from pixels ``(C, ..., 2)`` and depths ``(C, ...)``."""
+        """World points at camera-frame depths behind pixels of each camera.
+
+        Args:
+            pixels: ``(C, ..., 2)`` pixel coordinates ``(u, v)`` per camera (pixel-centre
+                convention), numpy or torch.
+            depth: ``(C, ...)`` camera-frame ``z`` (m).
+            distort: the pixels are distorted (undistorted first).
+
+        Returns:
+            ``(C, ..., 3)`` world points (Z-up, metres), of the kind of ``pixels``.
+        """
         shape = tuple(pixels.shape[:-1])
         C = len(self)
         flat_px = pixels.reshape(C, -1, 2)
@@ -369,13 +468,30 @@ def _undistort_scale(xd: Array, yd: Array, k1: Array) -> Array:
 
 
 def distort_normalized(xy: np.ndarray, k1: float) -> np.ndarray:
-    """Apply ``x_d = x (1 + k1 r^2)`` to normalised coordinates ``(..., 2)``."""
+    """Apply ``x_d = x (1 + k1 r^2)`` to normalised (camera-frame ``x / z``) coordinates.
+
+    Args:
+        xy: ``(..., 2)`` undistorted normalised coordinates.
+        k1: the radial coefficient.
+
+    Returns:
+        ``(..., 2)`` float64 distorted normalised coordinates.
+    """
     xy = np.asarray(xy, dtype=np.float64)
     return xy * _radial_factor(xy[..., 0], xy[..., 1], k1)[..., None]
 
 
 def undistort_normalized(xy_d: np.ndarray, k1: float) -> np.ndarray:
-    """Invert :func:`distort_normalized` (Newton on the radius; see :func:`_undistort_scale`)."""
+    """Invert :func:`distort_normalized` (Newton on the radius; see :func:`_undistort_scale` for
+    the range and accuracy).
+
+    Args:
+        xy_d: ``(..., 2)`` distorted normalised coordinates.
+        k1: the radial coefficient.
+
+    Returns:
+        ``(..., 2)`` float64 undistorted normalised coordinates.
+    """
     xy_d = np.asarray(xy_d, dtype=np.float64)
     return xy_d * _undistort_scale(xy_d[..., 0], xy_d[..., 1], k1)[..., None]
 

@@ -36,8 +36,13 @@ PIXEL_PITCH = 5e-6
 def mjcf_camera_attributes(camera: Camera) -> dict[str, list[float] | list[int]]:
     """MJCF ``<camera>`` attributes reproducing ``camera`` (distortion excluded).
 
-    Returns ``pos``, ``xyaxes``, ``resolution``, ``sensorsize``, ``focalpixel`` and
-    ``principalpixel`` as lists (world metres; pixels at ``camera.width x camera.height``).
+    Args:
+        camera: the calibrated camera.
+
+    Returns:
+        ``pos`` (optical centre, world Z-up, m), ``xyaxes`` (MuJoCo camera x and y axes in
+        world coordinates), ``resolution`` (px), ``sensorsize`` (m, at :data:`PIXEL_PITCH`),
+        ``focalpixel`` and ``principalpixel`` (px), each a list.
     """
     R = camera.R
     return {
@@ -51,7 +56,15 @@ def mjcf_camera_attributes(camera: Camera) -> dict[str, list[float] | list[int]]
 
 
 def camera_xml(camera: Camera, name: str | None = None) -> str:
-    """The ``<camera .../>`` element as MJCF text (for hand-written XML templates)."""
+    """The ``<camera .../>`` element as MJCF text (for hand-written XML templates).
+
+    Args:
+        camera: the calibrated camera.
+        name: the element's name; None takes ``camera.name``.
+
+    Returns:
+        One line of MJCF.
+    """
     attrs = " ".join(
         f'{key}="{" ".join(repr(v) for v in value)}"' for key, value in mjcf_camera_attributes(camera).items()
     )
@@ -59,10 +72,18 @@ def camera_xml(camera: Camera, name: str | None = None) -> str:
 
 
 def add_camera(mjcf_model: Any, camera: Camera, name: str | None = None) -> Any:
-    """Add a fixed camera to the worldbody of a ``dm_control.mjcf`` model; return the element.
+    """Add a fixed camera to the worldbody of a ``dm_control.mjcf`` model.
 
-    Also raises the model's offscreen buffer (``visual/global offwidth, offheight``) to
-    at least the camera's image size, so ``mujoco.Renderer(model, height, width)`` works.
+    Also raises the model's offscreen buffer (``visual/global offwidth, offheight``) to at
+    least the camera's image size, so ``mujoco.Renderer(model, height, width)`` works.
+
+    Args:
+        mjcf_model: the ``dm_control.mjcf.RootElement`` to modify.
+        camera: the calibrated camera.
+        name: the element's name; None takes ``camera.name``.
+
+    Returns:
+        The new ``<camera>`` element.
     """
     glob = mjcf_model.visual.get_children("global")
     glob.offwidth = max(glob.offwidth or 0, camera.width)
