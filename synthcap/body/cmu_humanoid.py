@@ -43,8 +43,17 @@ SITE_SUFFIX = "_joint"  # site names: "<body>_joint" (the file already has a sit
 def load_cmu_humanoid(walker: CmuWalker | None = None) -> Humanoid:
     """dm_control's CMU humanoid with segment-tagged geoms and a site at every skeleton joint.
 
-    ``walker`` defaults to ``cmu_walker(4)`` (V2020, unscaled); its skeleton must match the
-    model file (a subtree-scaled walker does not).
+    Args:
+        walker: the walker whose model file and skeleton to use; None takes
+            ``cmu_walker(4)`` (V2020, unscaled). Its skeleton must match the model file (a
+            subtree-scaled walker does not).
+
+    Returns:
+        The humanoid, :attr:`Humanoid.frame_offsets` the walker's rest orientations.
+
+    Raises:
+        SynthcapError: the skeleton's rest pose does not put its joints on the model's sites
+            (beyond 1e-9 m).
     """
     walker = walker or cmu_walker(V2020)
     root = mjcf.from_path(str(walker.model_file))
@@ -92,10 +101,24 @@ def _check_matches_model(humanoid: Humanoid) -> None:
 
 
 def motion_from_qpos(humanoid: Humanoid, qpos: np.ndarray, fps: float, name: str = "") -> Motion:
-    """The Motion of walker qpos ``(T, nq)`` of ``humanoid.to_model()`` (hinge angles in radians).
+    """The Motion of walker qpos on the CMU humanoid.
 
     Local rotation of joint j with parent p: ``L = Q_p body_quat H Q_j^-1`` with ``H`` the
     chained hinge rotations; the root's is ``qpos_quat Q_root^-1``.
+
+    Args:
+        humanoid: the CMU humanoid (:func:`load_cmu_humanoid`).
+        qpos: ``(T, nq)`` qpos of ``humanoid.to_model()``: root position (m, world Z-up), root
+            wxyz quaternion, hinge angles (rad).
+        fps: frame rate (Hz).
+        name: the motion's name.
+
+    Returns:
+        The motion on ``humanoid.skeleton``: root positions ``(T, 3)`` (m), local wxyz
+        rotations ``(T, J, 4)``.
+
+    Raises:
+        SynthcapError: ``qpos`` is not ``(T, nq)``.
     """
     model = humanoid.to_model()
     qpos = np.asarray(qpos, dtype=np.float64)

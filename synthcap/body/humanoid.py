@@ -98,7 +98,12 @@ class Humanoid:
             self.frame_offsets = np.tile([1.0, 0.0, 0.0, 0.0], (self.skeleton.num_joints, 1))
 
     def to_model(self) -> mujoco.MjModel:
-        """Standalone compiled model: the humanoid with a free root joint, no floor, no cameras."""
+        """Standalone compiled model: the humanoid with a free root joint, no floor, no cameras.
+
+        Returns:
+            The ``mujoco.MjModel``; its free joint's qpos is the root's world position (m) and
+            wxyz orientation.
+        """
         spec = mujoco.MjSpec.from_string(self.mjcf_root.to_xml_string(), assets=self.mjcf_root.get_assets())
         body = spec.body(self.body_names[0])
         if not _has_free_joint(self.mjcf_root.find("body", self.body_names[0])):
@@ -112,11 +117,18 @@ def _has_free_joint(body: mjcf.Element) -> bool:
 
 
 def attach_humanoid(scene: mjcf.RootElement, humanoid: Humanoid) -> mjcf.Element:
-    """Attach ``humanoid`` to ``scene``'s worldbody with a free joint on the attachment frame.
+    """Attach a humanoid to a scene's worldbody with a free joint on the attachment frame.
 
     A copy of ``humanoid.mjcf_root`` is attached, so one Humanoid can go into several scenes.
     Names inside the humanoid then carry the prefix ``"<model>/"`` (``"humanoid/"``); pass that
     prefix to :class:`~synthcap.replay.KinematicReplay` and :func:`geom_segment_labels`.
+
+    Args:
+        scene: the scene's MJCF root (modified).
+        humanoid: the humanoid to attach.
+
+    Returns:
+        The attachment frame element.
     """
     frame = scene.worldbody.attach(copy.deepcopy(humanoid.mjcf_root))
     if not _has_free_joint(humanoid.mjcf_root.find("body", humanoid.body_names[0])):
@@ -126,7 +138,15 @@ def attach_humanoid(scene: mjcf.RootElement, humanoid: Humanoid) -> mjcf.Element
 
 
 def sanitize_names(names: tuple[str, ...]) -> tuple[str, ...]:
-    """MJCF-safe, unique names: characters outside ``[A-Za-z0-9_.-]`` (``:``, ``/``, spaces) become ``_``."""
+    """MJCF-safe, unique names: characters outside ``[A-Za-z0-9_.-]`` (``:``, ``/``, spaces)
+    become ``_``; a repeat gets ``_2``, ``_3``, ...
+
+    Args:
+        names: joint names, in order.
+
+    Returns:
+        The names, same length and order.
+    """
     out: list[str] = []
     for name in names:
         base = re.sub(r"[^A-Za-z0-9_.\-]", "_", name) or "joint"
@@ -147,12 +167,22 @@ def build_humanoid(
 
     Args:
         skeleton: any rig; zero-length bones are allowed.
-        shape: a :class:`BodyShape` or a preset name.
+        shape: a :class:`BodyShape` or a preset name (:func:`load_body_shape`); geoms are
+            scaled to the layout pose's height.
         name_table: maps the rig onto TC21 for segment classification (default: the
             registered table that fits, else classification by proportions).
         pose: ``(J, 4)`` local wxyz rotations of a standing pose to lay the geoms out in
-            (default: the rest pose). Raises :class:`NotStandingError` if the layout pose
-            is not standing (height under 0.6 of the longest leaf-to-leaf bone path).
+            (default: the rest pose).
+
+    Returns:
+        The humanoid (identity :attr:`Humanoid.frame_offsets`).
+
+    Raises:
+        NotStandingError: the layout pose is not standing (height under
+            :data:`MIN_STANDING` of the longest leaf-to-leaf bone path).
+        SynthcapError: the root is an End Site, ``pose`` has the wrong shape, or the pose
+            has zero height.
+        ConfigError: ``shape`` names no body-shape preset or a bad file.
     """
     if isinstance(shape, str):
         shape = load_body_shape(shape)
@@ -196,7 +226,20 @@ def build_humanoid_for_motion(
     motion: Motion, shape: BodyShape | str = "male", name_table: NameTable | None = None
 ) -> Humanoid:
     """:func:`build_humanoid` for ``motion.skeleton``, laid out in the rest pose if it stands,
-    else in the motion's most upright frame (:func:`standing_frame`)."""
+    else in the motion's most upright frame (:func:`standing_frame`).
+
+    Args:
+        motion: the motion the humanoid will replay.
+        shape: a :class:`BodyShape` or a preset name.
+        name_table: as for :func:`build_humanoid`.
+
+    Returns:
+        The humanoid.
+
+    Raises:
+        NotStandingError: not even the most upright frame stands.
+        SynthcapError, ConfigError: as for :func:`build_humanoid`.
+    """
     try:
         return build_humanoid(motion.skeleton, shape, name_table)
     except NotStandingError:
@@ -205,7 +248,15 @@ def build_humanoid_for_motion(
 
 
 def standing_frame(motion: Motion, samples: int = 200) -> int:
-    """Index of the frame (among ``samples`` evenly spaced) with the largest vertical joint extent."""
+    """The most upright frame of a motion: the largest vertical joint extent.
+
+    Args:
+        motion: the motion (world Z-up).
+        samples: how many evenly spaced frames to look at (all if the motion has fewer).
+
+    Returns:
+        The 0-based frame index.
+    """
     idx = np.unique(np.linspace(0, motion.num_frames - 1, min(samples, motion.num_frames)).astype(int))
     pos, _ = forward_kinematics(motion.skeleton, motion.root_positions[idx], motion.rotations[idx])
     return int(idx[np.argmax(np.ptp(pos[..., 2], axis=1))])
@@ -250,10 +301,18 @@ GEOM_ATTRS = dict(contype=0, conaffinity=0, group=1)  # kinematic only: never co
 
 
 def geom_segment_labels(model: mujoco.MjModel, prefix: str = "") -> np.ndarray:
-    """``(ngeom,)`` int part label of every geom: its segment's 1-based label, 0 for the rest.
+    """The part label of every geom of a compiled model.
 
     A geom counts as the humanoid's when its name starts with ``prefix`` and its user data
     carries :data:`SEGMENT_TAG` (set by :func:`build_humanoid` and the CMU humanoid loader).
+
+    Args:
+        model: the compiled scene or humanoid.
+        prefix: the humanoid's name prefix in ``model`` (``"humanoid/"`` in a scene,
+            :func:`attach_humanoid`).
+
+    Returns:
+        ``(ngeom,)`` int64: a humanoid geom's 1-based :data:`SEGMENTS` label, 0 for the rest.
     """
     labels = np.zeros(model.ngeom, dtype=np.int64)
     if model.nuser_geom < 2:

@@ -46,12 +46,26 @@ UP = np.array([0.0, 0.0, 1.0])
 
 
 def segment_kind(segment: str) -> str:
-    """The segment without its side: ``"left_thigh"`` -> ``"thigh"``."""
+    """The segment without its side: ``"left_thigh"`` -> ``"thigh"`` (axial ones unchanged).
+
+    Args:
+        segment: an entry of :data:`SEGMENTS`.
+
+    Returns:
+        The side-free kind (``"pelvis"``, ``"thigh"``, ``"upper_arm"``, ...).
+    """
     return segment.split("_", 1)[1] if segment.startswith(("left_", "right_")) else segment
 
 
 def segment_side(segment: str) -> int:
-    """+1 for left segments, -1 for right ones, 0 for the axial ones."""
+    """The side of a segment.
+
+    Args:
+        segment: an entry of :data:`SEGMENTS`.
+
+    Returns:
+        +1 for left segments, -1 for right ones, 0 for the axial ones.
+    """
     return 1 if segment.startswith("left_") else -1 if segment.startswith("right_") else 0
 
 
@@ -73,9 +87,22 @@ class Classification:
 
 
 def classify(skeleton: Skeleton, table: NameTable | None = None, positions: np.ndarray | None = None) -> Classification:
-    """Classify ``skeleton``'s joints through ``table`` (default: the registered table that fits).
+    """Classify a skeleton's joints into :data:`SEGMENTS` through a name table.
 
-    ``positions`` ``(J, 3)``: world joint positions of a standing pose (default: the rest pose).
+    Falls back to :func:`classify_by_proportions` when ``table`` is None and no registered
+    table fits the joint names.
+
+    Args:
+        skeleton: any rig.
+        table: maps the rig onto TC21; None takes the registered table that fits.
+        positions: ``(J, 3)`` world joint positions (Z-up, m) of a standing pose, for the
+            facing; None takes the rest pose.
+
+    Returns:
+        The classification (segments, forward and left axes in the world frame, method).
+
+    Raises:
+        SynthcapError: the proportions fallback meets a skeleton of zero height.
     """
     rest = skeleton.rest_positions() if positions is None else positions
     if table is None:
@@ -118,7 +145,14 @@ def _left_axis(rest: np.ndarray, segments: tuple[str, ...]) -> np.ndarray | None
 
 
 def pose_height(rest: np.ndarray) -> float:
-    """Vertical extent (metres) of joint positions ``(J, 3)``."""
+    """Vertical extent of joint positions.
+
+    Args:
+        rest: ``(J, 3)`` world joint positions (Z-up, m).
+
+    Returns:
+        ``max z - min z`` (m).
+    """
     return float(np.ptp(rest[:, 2]))
 
 
@@ -140,9 +174,7 @@ def _forward_from_feet(skeleton: Skeleton, rest: np.ndarray) -> np.ndarray:
 def classify_by_proportions(skeleton: Skeleton, positions: np.ndarray | None = None) -> Classification:
     """Classify by the tree's shape and bone lengths, for rigs without a name table.
 
-    ``positions``: world joint positions ``(J, 3)`` of a standing pose, Z up (default: the
-    rest pose); arms may be spread or hanging. With ``h`` the height and ``z`` a joint's
-    height above the lowest joint divided by ``h``:
+    With ``h`` the height and ``z`` a joint's height above the lowest joint divided by ``h``:
 
     - the *axial chain* is the path from the root to the highest joint: root -> pelvis,
       ``z <= 0.81`` torso, ``z <= 0.875`` neck, above head;
@@ -154,6 +186,17 @@ def classify_by_proportions(skeleton: Skeleton, positions: np.ndarray | None = N
       branches (fingers) take their parent's segment.
 
     Sides come from the facing given by the toes (:func:`_forward_from_feet`).
+
+    Args:
+        skeleton: any rig.
+        positions: ``(J, 3)`` world joint positions (Z-up, m) of a standing pose (arms spread
+            or hanging); None takes the rest pose.
+
+    Returns:
+        The classification, method ``"proportions"``.
+
+    Raises:
+        SynthcapError: the pose has zero height.
     """
     rest = skeleton.rest_positions() if positions is None else positions
     h = pose_height(rest)
