@@ -39,7 +39,15 @@ SHOE_COLOURS = np.array([[0.08, 0.08, 0.08], [0.92, 0.92, 0.90], [0.35, 0.22, 0.
 
 
 def garment_of(segment: str, long_sleeves: bool) -> str:
-    """The garment covering ``segment`` (a name from synthcap.body.segments.SEGMENTS)."""
+    """The garment covering a segment.
+
+    Args:
+        segment: an entry of :data:`synthcap.body.segments.SEGMENTS`.
+        long_sleeves: forearms are covered by the sleeves (else skin).
+
+    Returns:
+        One of :data:`GARMENTS`.
+    """
     if segment in ("head", "neck") or segment.endswith("hand"):
         return "skin"
     if segment.endswith("foot"):
@@ -69,7 +77,16 @@ def _random_top_colour(rng: np.random.Generator) -> list[float]:
 
 
 def random_appearance(segment_names: Sequence[str], seed: int | np.random.Generator) -> Appearance:
-    """A seeded random outfit: same seed and segments give the same appearance."""
+    """A seeded random outfit: same seed and segments give the same appearance.
+
+    Args:
+        segment_names: the humanoid's segments, row ``k - 1`` for part label ``k``.
+        seed: an int seed or a Generator (drawn from).
+
+    Returns:
+        The appearance: ``rgb (S, 3)`` float64 in [0, 1], ``fabric (S,)`` int64 into
+        :data:`FABRICS`.
+    """
     rng = np.random.default_rng(seed)
     long_sleeves = bool(rng.uniform() < 0.5)
     colour = {
@@ -90,7 +107,11 @@ def random_appearance(segment_names: Sequence[str], seed: int | np.random.Genera
 
 
 def add_fabric_materials(mjcf_root: Any) -> None:
-    """Add the FABRICS textures and materials (named ``fabric_<name>``) to an mjcf model."""
+    """Add the :data:`FABRICS` textures and materials (named ``fabric_<name>``) to an mjcf model.
+
+    Args:
+        mjcf_root: the ``dm_control.mjcf.RootElement`` of the scene (modified; call once).
+    """
     rng = np.random.default_rng(0)  # fabrics are fixed; the outfit randomises colour and choice
     for spec in FABRICS:
         png = mjcf.Asset(contents=png_bytes(texture_image(spec, rng)), extension=".png")
@@ -102,7 +123,18 @@ def add_fabric_materials(mjcf_root: Any) -> None:
 
 
 def apply_appearance(model: mujoco.MjModel, geom_labels: np.ndarray, appearance: Appearance) -> None:
-    """Set the colour and fabric material of every humanoid geom (``geom_labels > 0``) in place."""
+    """Set the colour and fabric material of every humanoid geom of a compiled model, in place.
+
+    Args:
+        model: the compiled scene, built with :func:`add_fabric_materials`.
+        geom_labels: ``(ngeom,)`` part labels (:func:`~synthcap.body.humanoid.geom_segment_labels`);
+            geoms with label 0 are left alone.
+        appearance: the outfit, one row per segment.
+
+    Raises:
+        ConfigError: the model has no fabric materials, or a geom label has no row in
+            ``appearance``.
+    """
     mat_ids = np.array(
         [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_MATERIAL, f"fabric_{f.name}") for f in FABRICS]
     )

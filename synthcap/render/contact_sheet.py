@@ -24,13 +24,28 @@ GAP = 4  # pixels between panels
 
 
 def label_palette(count: int) -> np.ndarray:
-    """``(count + 1, 3)`` uint8 RGB colours: row 0 (background) black, then one per label."""
+    """The colours of part labels.
+
+    Args:
+        count: number of labels (``>= 0``).
+
+    Returns:
+        ``(count + 1, 3)`` uint8 RGB: row 0 (background) black, row ``k`` label ``k``'s colour.
+    """
     colours = np.vstack([np.zeros((1, 3), np.uint8), _TAB20[np.arange(count) % len(_TAB20)]])
     return colours
 
 
 def colourise_labels(labels: np.ndarray, count: int) -> np.ndarray:
-    """``(..., H, W)`` uint8 labels -> ``(..., H, W, 3)`` uint8 RGB through :func:`label_palette`."""
+    """Colour part-label images through :func:`label_palette`.
+
+    Args:
+        labels: ``(..., H, W)`` integer part labels (0 background).
+        count: number of labels (the palette grows to the largest label present).
+
+    Returns:
+        ``(..., H, W, 3)`` uint8 RGB.
+    """
     palette = label_palette(max(count, int(labels.max(initial=0))))
     return palette[labels]
 
@@ -63,11 +78,23 @@ def contact_sheet(
     views_per_row: int = 2,
     title: str = "",
 ) -> np.ndarray:
-    """Compose the sheet as ``(H, W, 3)`` uint8 RGB.
+    """Compose the contact sheet of one rendered frame.
 
-    ``frame`` is a :meth:`MultiViewRenderer.render` output with ``matte``, ``labels`` and
-    ``rgb``. Each view is a block ``matte | labels | RGB`` captioned with its camera name
-    and foreground pixel count (``NOT VISIBLE`` when the person is out of view).
+    Each view is a block ``matte | labels | RGB`` captioned with its camera name and
+    foreground pixel count (``NOT VISIBLE`` when the person is out of view); a legend of the
+    part colours goes below.
+
+    Args:
+        frame: a :meth:`MultiViewRenderer.render` output with ``matte`` ``(V, H, W)`` float in
+            [0, 1], ``labels`` ``(V, H, W)`` uint8, ``rgb`` ``(V, H, W, 3)`` uint8 and optionally
+            ``foreground_pixels`` ``(V,)``.
+        camera_names: ``V`` names, for the captions.
+        segment_names: the part labels' names, for the legend.
+        views_per_row: view blocks per row of the sheet.
+        title: a line above the sheet ("" for none).
+
+    Returns:
+        The sheet, ``(H', W', 3)`` uint8 RGB.
     """
     matte, labels, rgb = frame["matte"], frame["labels"], frame["rgb"]
     V, H, W = matte.shape
@@ -100,7 +127,18 @@ def contact_sheet(
 
 
 def write_contact_sheet(path: str | Path, sheet: np.ndarray) -> Path:
-    """Write an RGB sheet as PNG; returns the path."""
+    """Write an RGB sheet as PNG (parent folders made).
+
+    Args:
+        path: the PNG file.
+        sheet: ``(H, W, 3)`` uint8 RGB.
+
+    Returns:
+        ``path``.
+
+    Raises:
+        OSError: OpenCV could not write the file.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(str(path), np.ascontiguousarray(sheet[..., ::-1])):

@@ -59,7 +59,21 @@ def default_scene(
     seed: int = 0,
     shape: str = "male",
 ) -> Scene:
-    """The built-in TC21 skeleton's humanoid in ``plate`` seen by ``rig`` at ``width x height``."""
+    """The built-in TC21 skeleton's humanoid in a plate, seen by a rig.
+
+    Args:
+        rig: rig preset name or file (:func:`~synthcap.cameras.load_rig`).
+        plate: background plate preset.
+        width: image width (px); height: image height (px); the rig's cameras are scaled to it.
+        seed: seeds the plate and the outfit.
+        shape: body-shape preset or TOML file.
+
+    Returns:
+        The compiled scene.
+
+    Raises:
+        ConfigError: an unknown or bad rig, plate or shape.
+    """
     humanoid = build_humanoid(default_skeleton(), shape)
     cameras = load_rig(rig, width, height)
     return build_scene(humanoid, cameras, SceneConfig(plate=plate, plate_seed=seed, appearance_seed=seed))
@@ -75,7 +89,24 @@ def render_demo(
     seed: int = 0,
     workers: int = DEFAULT_WORKERS,
 ) -> DemoResult:
-    """Render ``seconds`` of the default walk through ``rig``; see the module doc for the files."""
+    """Render ``seconds`` of the default walk through ``rig``; see the module doc for the files.
+
+    Args:
+        out_dir: output folder (made if missing; files in it are replaced).
+        seconds: length of the walk (s), at 60 Hz.
+        rig: rig preset name or file.
+        plate: background plate preset.
+        width: image width (px); height: image height (px).
+        seed: seeds the walk, the plate and the outfit.
+        workers: render processes (:class:`~synthcap.render.pool.RenderPool`).
+
+    Returns:
+        What was written, with the render rate (frames/s over all views, including writing the
+        videos).
+
+    Raises:
+        ConfigError: an unknown or bad rig, plate or shape.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     scene = default_scene(rig, plate, width, height, seed)

@@ -70,6 +70,16 @@ def _slot_views(buf: memoryview, views: int, config: RenderConfig, slots: int) -
 
 
 def slot_bytes(views: int, config: RenderConfig) -> int:
+    """Bytes of shared memory one frame slot takes.
+
+    Args:
+        views: number of cameras ``V``.
+        config: the output size.
+
+    Returns:
+        The size of every channel of one ``V``-view frame (matte, labels, RGB, depth,
+        foreground pixels, visible), in bytes.
+    """
     return sum(int(np.prod(shape)) * dt.itemsize for shape, dt in _layout(views, config).values())
 
 
@@ -157,10 +167,22 @@ class RenderPool:
     def render(
         self, qpos: np.ndarray, channels: Sequence[str] = DEFAULT_CHANNELS, copy: bool = True
     ) -> Iterator[dict[str, np.ndarray]]:
-        """Yield :meth:`MultiViewRenderer.render` outputs for each row of ``qpos``, in order.
+        """Render the frames of ``qpos``, in order.
 
-        With ``copy=False`` the yielded arrays are views into shared memory that stay valid
-        only until the next frame is requested.
+        Args:
+            qpos: ``(T, nq)`` joint states of the pool's model (root position in m, wxyz
+                quaternions, as MuJoCo's qpos).
+            channels: the channels to render (:data:`~synthcap.render.renderer.CHANNELS`).
+            copy: yield copies; with False the yielded arrays are views into shared memory that
+                stay valid only until the next frame is requested.
+
+        Yields:
+            Per frame, the :meth:`MultiViewRenderer.render` dict: the channels asked for plus
+            ``foreground_pixels (V,)`` and ``visible (V,)``.
+
+        Raises:
+            ConfigError: ``qpos`` is not ``(T, nq)`` or a channel is unknown.
+            RuntimeError: a worker could not start (the message says why).
         """
         qpos = np.asarray(qpos, dtype=np.float64)
         if qpos.ndim != 2 or qpos.shape[1] != self.nq:
@@ -182,7 +204,7 @@ class RenderPool:
             free.append(slot)
 
     def clean_plates(self) -> np.ndarray:
-        """``(V, H, W, 3)`` uint8 clean plates (see :meth:`MultiViewRenderer.clean_plates`)."""
+        """``(V, H, W, 3)`` uint8 RGB clean plates (see :meth:`MultiViewRenderer.clean_plates`)."""
         return self._pool.apply(_plates_task, (None,))
 
     def close(self) -> None:

@@ -77,7 +77,14 @@ class RenderConfig:
 
 
 def check_channels(channels: Sequence[str]) -> None:
-    """Raise ConfigError unless every entry of ``channels`` is one of CHANNELS."""
+    """Check channel names.
+
+    Args:
+        channels: names to render.
+
+    Raises:
+        ConfigError: an entry is not one of :data:`CHANNELS`.
+    """
     unknown = set(channels) - set(CHANNELS)
     if unknown:
         raise ConfigError(f"unknown channels {sorted(unknown)}; choose from {CHANNELS}")
@@ -223,6 +230,7 @@ class MultiViewRenderer:
 
     @property
     def num_views(self) -> int:
+        """Number of cameras ``V``."""
         return len(self.cameras)
 
     def _draw(self, data: mujoco.MjData, opt: mujoco.MjvOption, segment: bool, depth: bool) -> None:
@@ -369,8 +377,15 @@ class MultiViewRenderer:
         self._plate_depth_tiles = self._metric_depth(self._centre_samples(self._depth_buf))
 
     def clean_plates(self, data: mujoco.MjData) -> np.ndarray:
-        """``(V, H, W, 3)`` uint8 views of the scene without the person (cached after the
-        first call; the backdrop and props are static, ``data`` only places the cameras)."""
+        """The views of the scene without the person (cached after the first call; the backdrop and
+        props are static).
+
+        Args:
+            data: the model's state; it only places the cameras.
+
+        Returns:
+            ``(V, H, W, 3)`` uint8 RGB, distorted like the renders when ``config.distort``.
+        """
         if self._plate_tiles is None:
             self._render_plate(data)
         if self._clean_plates is None:
@@ -384,15 +399,24 @@ class MultiViewRenderer:
                depth_at: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> dict[str, np.ndarray]:
         """Render every view for the kinematic state in ``data`` (after mj_kinematics or mj_forward).
 
-        Returns a dict with the requested ``channels`` and always:
-            ``foreground_pixels (V,)`` int64: pixels with matte > 0 per view;
-            ``visible (V,)`` bool: the view sees some part of the person.
-        Channels: ``matte (V, H, W)`` float32 in [0, 1]; ``labels (V, H, W)`` uint8
-        (0 background, k = segment_names[k - 1]); ``rgb (V, H, W, 3)`` uint8;
-        ``depth (V, H, W)`` float32 metres (inf where nothing is drawn).
-        ``depth_at``: integer index arrays ``(view, row, col)`` (broadcast to one shape) of
-        output pixels; adds ``depth_at`` float32 of that shape, equal to ``depth[view, row,
-        col]`` but read back at those pixels only.
+        Args:
+            data: the model's state.
+            channels: any of :data:`CHANNELS`.
+            depth_at: integer index arrays ``(view, row, col)`` (broadcast to one shape) of output
+                pixels; adds ``depth_at``, float32 of that shape, equal to ``depth[view, row, col]``
+                but read back at those pixels only.
+
+        Returns:
+            A dict with the requested ``channels``: ``matte (V, H, W)`` float32 in [0, 1];
+            ``labels (V, H, W)`` uint8 (0 background, k = ``segment_names[k - 1]``);
+            ``rgb (V, H, W, 3)`` uint8; ``depth (V, H, W)`` float32 camera-frame ``z`` in metres
+            (inf where nothing is drawn); and always ``foreground_pixels (V,)`` int64 (pixels with
+            matte > 0) and ``visible (V,)`` bool (the view sees some part of the person). Images
+            are row 0 at the top, distorted when ``config.distort``.
+
+        Raises:
+            ConfigError: an unknown channel, or ``depth_at`` indices outside the views or images.
+            RuntimeError: the renderer was closed.
         """
         check_channels(channels)
         need_depth = "depth" in channels or depth_at is not None

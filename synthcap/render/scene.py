@@ -33,7 +33,16 @@ ZNEAR, ZFAR = 0.005, 15.0
 
 @dataclass(frozen=True)
 class Prop:
-    """A static object: MuJoCo primitive ``type`` with ``size`` (half-extents / radius, m)."""
+    """A static object in the scene.
+
+    Attributes:
+        name: identifier (geom ``prop_<name>``).
+        type: a MuJoCo primitive of :data:`PROP_TYPES`.
+        size: MuJoCo's size parameters of ``type`` (half-extents / radius, half-length; m).
+        pos: ``(3,)`` centre, world Z-up frame, metres.
+        rgba: colour, each in [0, 1].
+        euler: orientation, MuJoCo ``euler`` angles in radians (default sequence ``xyz``).
+    """
 
     name: str
     type: str
@@ -78,6 +87,7 @@ class Scene:
 
     @property
     def segment_names(self) -> tuple[str, ...]:
+        """The humanoid's part names: label ``k`` is ``segment_names[k - 1]``."""
         return self.humanoid.segment_names
 
 
@@ -94,6 +104,18 @@ def build_scene(humanoid: Humanoid, cameras: Sequence[Camera], config: SceneConf
     """Compile plate + humanoid + cameras + props into one MjModel.
 
     ``humanoid`` is copied, so one Humanoid can go into several scenes.
+
+    Args:
+        humanoid: the body (placed by a free joint; names carry :data:`HUMAN_PREFIX`).
+        cameras: the calibrated cameras (world Z-up, metres), names unique.
+        config: plate, seeds and props.
+
+    Returns:
+        The compiled scene, clothing applied.
+
+    Raises:
+        ConfigError: no cameras, repeated camera names, an unknown prop type, or an unknown
+            or bad plate.
     """
     if not cameras:
         raise ConfigError("build_scene needs at least one camera")
