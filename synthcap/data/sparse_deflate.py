@@ -27,8 +27,21 @@ _WBITS_RAW = -15
 
 
 def compress_rows(data: np.ndarray, row_bytes: int, level: int = 1) -> bytes:
-    """A zlib stream of the C-order bytes of ``data``, seen as rows of ``row_bytes`` bytes
-    (for images the last axis times the item size; ``data.nbytes`` must be a multiple)."""
+    """A zlib stream of the C-order bytes of ``data``, zero rows encoded from cached pieces.
+
+    Args:
+        data: any array (its C-order bytes are compressed), e.g. an HDF5 chunk ``(n, H, W)``.
+        row_bytes: bytes per row (for images the last axis times the item size);
+            ``data.nbytes`` must be a multiple of it.
+        level: zlib compression level of the non-zero runs (0-9).
+
+    Returns:
+        A standard zlib stream (RFC 1950) that :func:`zlib.decompress` and HDF5's ``gzip``
+        filter decode to the bytes of ``data`` exactly.
+
+    Raises:
+        ValueError: ``row_bytes < 1`` or the bytes are not whole rows.
+    """
     flat = np.ascontiguousarray(data).reshape(-1).view(np.uint8)
     if row_bytes < 1 or flat.size % row_bytes:
         raise ValueError(f"compress_rows: {flat.size} bytes are not rows of {row_bytes} bytes")

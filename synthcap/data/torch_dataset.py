@@ -261,7 +261,17 @@ class TakeDataset(Dataset):
         return opened
 
     def item_location(self, i: int) -> tuple[int, int]:
-        """``(take index, last frame)`` of item ``i``."""
+        """Where item ``i`` lies.
+
+        Args:
+            i: item index (negative counts from the end).
+
+        Returns:
+            ``(take index, last frame t)``: index into :attr:`take_names` and 0-based frame.
+
+        Raises:
+            IndexError: ``i`` is out of range.
+        """
         if not -len(self) <= i < len(self):
             raise IndexError(f"item {i} out of range for a dataset of {len(self)} items")
         k, t = self._index[i]
@@ -320,8 +330,20 @@ def batch_loader(
     """A DataLoader yielding batches of ``dataset`` read whole (``dataset[list of indices]``).
 
     Equivalent to ``DataLoader(dataset, batch_size, shuffle)`` with the default collate, but
-    each batch is read straight into its tensors (in shared memory inside workers). ``seed``
-    fixes the shuffle order; ``options`` go to the DataLoader (``pin_memory``, ...).
+    each batch is read straight into its tensors (in shared memory inside workers).
+
+    Args:
+        dataset: the takes.
+        batch_size: items per batch.
+        shuffle: random order (each epoch anew).
+        num_workers: DataLoader worker processes (0: read in this process).
+        drop_last: drop a last batch smaller than ``batch_size``.
+        seed: fixes the shuffle order; None draws it from torch's global generator.
+        **options: passed to the DataLoader (``pin_memory``, ``persistent_workers``, ...).
+
+    Returns:
+        The DataLoader; each batch is a dict of tensors with a leading batch axis (see the
+        module doc for the fields).
     """
     generator = None if seed is None else torch.Generator().manual_seed(int(seed))
     order = RandomSampler(dataset, generator=generator) if shuffle else SequentialSampler(dataset)
