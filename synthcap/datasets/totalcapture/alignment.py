@@ -16,8 +16,14 @@ from synthcap.errors import InputFormatError
 
 @dataclass(frozen=True)
 class Alignment:
-    """``lengths``: frames per stream (and per file, e.g. ``"video cam3"``) as found;
-    ``starts``: first frame used of each stream; every ``step``-th frame; ``num_frames``."""
+    """Which frame of each stream makes each take frame.
+
+    Attributes:
+        lengths: frames per stream (and per file, e.g. ``"video cam3"``) as found.
+        starts: first frame used of each stream (0-based).
+        step: every ``step``-th frame is kept.
+        num_frames: frames of the take.
+    """
 
     lengths: Mapping[str, int]
     starts: Mapping[str, int]
@@ -25,24 +31,51 @@ class Alignment:
     num_frames: int
 
     def frame(self, stream: str, t: int) -> int:
-        """The stream's frame index of take frame ``t``."""
+        """The stream's frame of take frame ``t``.
+
+        Args:
+            stream: a key of :attr:`starts` (``"video"``, ``"vicon"``, ``"imu"``).
+            t: 0-based take frame.
+
+        Returns:
+            The 0-based frame index in that stream.
+        """
         return self.starts[stream] + t * self.step
 
     def rows(self, stream: str) -> slice:
-        """The stream's frames of the whole take, as a slice."""
+        """The stream's frames of the whole take.
+
+        Args:
+            stream: a key of :attr:`starts`.
+
+        Returns:
+            A slice over the stream's frames (``num_frames`` of them).
+        """
         start = self.starts[stream]
         return slice(start, start + (self.num_frames - 1) * self.step + 1, self.step)
 
     def to_dict(self) -> dict[str, Any]:
+        """The alignment as JSON-ready values (for a take's attributes)."""
         return {"lengths": dict(self.lengths), "starts": dict(self.starts), "step": self.step, "num_frames": self.num_frames}
 
 
 def align(lengths: Mapping[str, int], starts: Mapping[str, int], step: int = 1, max_frames: int = 0,
           where: str = "") -> Alignment:
-    """Start-aligned (after ``starts``), truncated to the shortest stream, subsampled.
+    """Start-align the streams (after ``starts``), truncate to the shortest, subsample.
 
-    ``lengths`` holds every stream of ``starts`` (and may hold per-file lengths, which are
-    reported only). Raises InputFormatError naming ``where`` when nothing is left.
+    Args:
+        lengths: frames per stream; holds every stream of ``starts`` (and may hold per-file
+            lengths, which are reported only).
+        starts: per stream, the frames dropped at its start.
+        step: keep every ``step``-th frame (``>= 1``).
+        max_frames: at most this many frames (0: no limit).
+        where: the sequence, for the message.
+
+    Returns:
+        The alignment.
+
+    Raises:
+        InputFormatError: no frame is left in some stream (the message names ``where``).
     """
     usable = {s: lengths[s] - starts[s] for s in starts}
     shortest = min(usable.values())

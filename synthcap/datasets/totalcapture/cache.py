@@ -29,7 +29,17 @@ SequenceKey = tuple[str, str]
 
 
 def parse_sequence(item: str | Sequence[str]) -> SequenceKey:
-    """``("S1", "walking2")``, ``"s1_walking2"`` or ``"S1/walking2"`` -> ``("S1", "walking2")``."""
+    """A sequence named in any accepted form, as ``(subject, sequence)``.
+
+    Args:
+        item: ``("S1", "walking2")``, ``"s1_walking2"`` or ``"S1/walking2"``.
+
+    Returns:
+        ``("S1", "walking2")``: subject canonical, sequence lower case.
+
+    Raises:
+        ConfigError: ``item`` has no subject and sequence, or the subject is not ``S<n>``.
+    """
     if isinstance(item, str):
         parts = item.replace("/", "_").split("_", 1)
         if len(parts) != 2:
@@ -45,11 +55,28 @@ def parse_sequence(item: str | Sequence[str]) -> SequenceKey:
 
 
 def cache_path(cache_dir: str | Path, key: SequenceKey) -> Path:
+    """The take file of a sequence in the cache.
+
+    Args:
+        cache_dir: the cache folder.
+        key: ``(subject, sequence)``, e.g. ``("S1", "walking2")``.
+
+    Returns:
+        ``<cache_dir>/s1_walking2.h5``.
+    """
     return Path(cache_dir) / f"{key[0].lower()}_{key[1]}{TAKE_SUFFIX}"
 
 
 def stored_options(path: str | Path) -> dict | None:
-    """The options a complete TotalCapture take file was written with (None otherwise)."""
+    """The options a complete TotalCapture take file was written with.
+
+    Args:
+        path: a take file (need not exist).
+
+    Returns:
+        Its :meth:`TotalCaptureOptions.for_take` dict; None when the file is missing,
+        incomplete or not a TotalCapture take.
+    """
     if not is_complete(path):
         return None
     with h5py.File(path, "r") as f:
@@ -86,7 +113,7 @@ def _chosen(index: TotalCaptureIndex, sequences, options: TotalCaptureOptions) -
 def import_totalcapture(root: str | Path, cache_dir: str | Path, sequences: Sequence[str | Sequence[str]] | None = None,
                         options: TotalCaptureOptions = TotalCaptureOptions(), progress: bool = True,
                         overwrite: bool = False) -> list[Path]:
-    """Cache TotalCapture sequences under ``cache_dir`` as HDF5 take files; returns their paths.
+    """Cache TotalCapture sequences under ``cache_dir`` as HDF5 take files.
 
     Args:
         root: the dataset root, either layout (:mod:`.layout`).
@@ -99,8 +126,13 @@ def import_totalcapture(root: str | Path, cache_dir: str | Path, sequences: Sequ
         progress: tqdm bars (one per take, in frames).
         overwrite: rewrite even files whose stored options match.
 
+    Returns:
+        The take files, one per sequence.
+
     Raises:
-        InputFormatError: a requested sequence is absent, lacks files, or has a malformed file.
+        InputFormatError: the root is not a folder or has no complete sequence, or a
+            requested sequence is absent, lacks files, or has a malformed file.
+        ConfigError: a sequence name is malformed.
     """
     index = discover(root)
     keys = _chosen(index, sequences, options)

@@ -36,7 +36,14 @@ class _Defaults:
 
 
 def add_import_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add ``import-totalcapture`` to the ``synthcap`` subcommands."""
+    """Add ``import-totalcapture`` to the ``synthcap`` subcommands.
+
+    Args:
+        subparsers: the ``synthcap`` parser's subcommands.
+
+    Returns:
+        The new subcommand's parser (its ``func`` runs the import).
+    """
     p = subparsers.add_parser(
         "import-totalcapture",
         help="read the TotalCapture dataset (either layout) into a cache of HDF5 takes",
@@ -84,6 +91,17 @@ def add_import_parser(subparsers: argparse._SubParsersAction) -> argparse.Argume
 
 
 def options_from_args(args: argparse.Namespace) -> TotalCaptureOptions:
+    """The reader options given on an ``import-totalcapture`` command line.
+
+    Args:
+        args: the parsed command line of :func:`add_import_parser`'s subcommand.
+
+    Returns:
+        The validated options.
+
+    Raises:
+        ConfigError: an option is out of range (:class:`TotalCaptureOptions` checks them).
+    """
     return TotalCaptureOptions(
         cameras=args.cameras, matte=args.matte, matte_snap=args.matte_snap, clean_plate=args.clean_plate, plate_samples=args.plate_samples,
         subtraction_threshold=args.subtraction_threshold, subtraction_presmooth=args.subtraction_presmooth,

@@ -42,8 +42,16 @@ LAST_NUMBER = re.compile(r"(\d+)(?!.*\d)")
 
 @dataclass(frozen=True)
 class DetectionTable:
-    """Detections of the selected views: ``frames (F,)`` video frames (sorted), ``pixels
-    (V, F, J, 2)`` native video pixels, ``confidence (V, F, J)``, ``joint_names (J,)``."""
+    """2D detections of the selected views of one sequence.
+
+    Attributes:
+        frames: ``(F,)`` int64 0-based video frames, increasing.
+        pixels: ``(V, F, J, 2)`` float64 ``(u, v)`` in native video pixels (pixel-centre
+            convention).
+        confidence: ``(V, F, J)`` float64 in [0, 1] (0 = not detected).
+        joint_names: ``J`` TC21 joint names.
+        source: the folder or file they came from.
+    """
 
     frames: np.ndarray
     pixels: np.ndarray
@@ -52,8 +60,17 @@ class DetectionTable:
     source: Path
 
     def at(self, video_frame: int, cameras: Sequence[Camera], native: Sequence[tuple[int, int]]) -> Detections2D:
-        """Detections of one video frame, scaled from each camera's ``native (width, height)``
-        to its size, with belief widths (module notes)."""
+        """The detections of one video frame, scaled to each camera's image size, with belief
+        widths (module notes); a frame the table lacks has nothing detected.
+
+        Args:
+            video_frame: 0-based video frame.
+            cameras: the ``V`` views' cameras at the take's image size.
+            native: per view, the native video ``(width, height)`` (px) the pixels are in.
+
+        Returns:
+            The detections in the cameras' pixels.
+        """
         row = int(np.searchsorted(self.frames, video_frame))
         V, J = self.pixels.shape[0], self.pixels.shape[2]
         if row < len(self.frames) and self.frames[row] == video_frame:
@@ -67,7 +84,15 @@ class DetectionTable:
 
 
 def belief_widths(joint_names: Sequence[str], cameras: Sequence[Camera]) -> np.ndarray:
-    """``(V, J)`` float32 px: JOINT_SIZE_M at the depth of the capture-volume centre."""
+    """Belief-map widths: each joint's physical size at the depth of the capture-volume centre.
+
+    Args:
+        joint_names: ``J`` joint names (keys of ``detector2d.JOINT_SIZE_M``).
+        cameras: ``V`` cameras (world Z-up, metres; pixels at their image size).
+
+    Returns:
+        ``(V, J)`` float32 widths (px); the depth is floored at 0.5 m.
+    """
     centre = np.asarray(CentringConfig().capture_centre, dtype=np.float64)
     sizes = np.array([JOINT_SIZE_M[n] for n in joint_names])
     out = []
@@ -148,7 +173,19 @@ def _from_npz(path: Path, cameras: Sequence[int]) -> DetectionTable:
 
 
 def load_detections(source: str | Path, cameras: Sequence[int]) -> DetectionTable:
-    """The detections of the 1-based ``cameras`` (in that order) from a folder or npz."""
+    """The detections of some cameras from an OpenPose folder or an ``.npz`` (module doc).
+
+    Args:
+        source: the folder (one sub-folder per camera) or the ``.npz``.
+        cameras: 1-based camera numbers, in the order of the views wanted.
+
+    Returns:
+        The table, views in the order of ``cameras``.
+
+    Raises:
+        InputFormatError: no such source, a camera it has no detections for, or a malformed
+            file (the message names it).
+    """
     source = Path(source)
     if source.is_dir():
         return _from_openpose(source, cameras)

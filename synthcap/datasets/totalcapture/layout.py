@@ -81,6 +81,7 @@ class SequenceSources:
 
     @property
     def layout(self) -> str:
+        """``"per_sequence"`` when the videos, Vicon and IMU files share one folder, else ``"distributed"``."""
         folders = {p.parent for p in (*self.videos.values(), self.gt_pos, self.sensors) if p is not None}
         return "per_sequence" if len(folders) == 1 else "distributed"
 
@@ -92,11 +93,22 @@ class SequenceSources:
 
     def missing(self, cameras: int | Sequence[int] | None = None, videos: bool = True, mattes: bool = True,
                 imu_calibration: bool = True) -> list[str]:
-        """Readable descriptions of what is absent. ``cameras``: the camera numbers wanted, or
-        how many the calibration has (1..n; None: as many as files were found); ``videos``,
-        ``mattes``, ``imu_calibration``: whether the RGB videos, matte videos and IMU
-        calibration files count. Either IMU data file will do (the AuxFields one has more).
-        An IMU-only sequence (:attr:`imu_only`) needs no calibration.cal and no video."""
+        """Readable descriptions of what the sequence lacks.
+
+        Either IMU data file will do (the AuxFields one has more). An IMU-only sequence
+        (:attr:`imu_only`) needs no calibration.cal and no video.
+
+        Args:
+            cameras: the 1-based camera numbers wanted, or how many the calibration has (1..n);
+                None: as many as video files were found.
+            videos: whether the RGB videos count.
+            mattes: whether the matte videos count.
+            imu_calibration: whether the IMU calibration files (ref, bone) count.
+
+        Returns:
+            One line per absent file (or duplicated role), ``"s1_walking2: ..."``; empty when
+            nothing is missing.
+        """
         if self.imu_only:
             videos = mattes = False
         out = [f"{self.name}: {KIND_WORDS['calibration']}"] if self.calibration is None and (videos or mattes) else []
@@ -133,15 +145,18 @@ class TotalCaptureIndex:
 
     @property
     def sequences(self) -> list[tuple[str, str]]:
+        """``(subject, sequence)`` pairs such as ``("S1", "walking2")``, by subject number then name."""
         return sorted(self.sources, key=lambda k: (int(k[0][1:]), k[1]))
 
     @property
     def layout(self) -> str:
+        """``"distributed"``, ``"per_sequence"``, ``"mixed"`` (both occur) or ``"empty"``."""
         layouts = {s.layout for s in self.sources.values()}
         return "empty" if not layouts else layouts.pop() if len(layouts) == 1 else "mixed"
 
     @property
     def missing(self) -> list[str]:
+        """What each sequence lacks, one readable line each (see :meth:`SequenceSources.missing`)."""
         out = []
         for key in self.sequences:
             src = self.sources[key]
@@ -149,6 +164,19 @@ class TotalCaptureIndex:
         return out
 
     def get(self, subject: str, sequence: str) -> SequenceSources:
+        """The files of one sequence.
+
+        Args:
+            subject: ``"S1"`` / ``"s1"``.
+            sequence: ``"walking2"`` (any case).
+
+        Returns:
+            Its sources.
+
+        Raises:
+            InputFormatError: the subject is malformed, or the root has no files of that
+                sequence (the message lists the ones it has).
+        """
         key = (normal_subject(subject), sequence.lower())
         if key not in self.sources:
             known = ", ".join(f"{s}/{q}" for s, q in self.sequences) or "none"
@@ -157,7 +185,17 @@ class TotalCaptureIndex:
 
 
 def normal_subject(subject: str) -> str:
-    """``"s1"`` / ``"S1"`` -> ``"S1"``."""
+    """The subject's canonical name: ``"s1"`` / ``"S1"`` / ``" s01 "`` -> ``"S1"``.
+
+    Args:
+        subject: ``S<n>`` in any case.
+
+    Returns:
+        ``"S<n>"``.
+
+    Raises:
+        InputFormatError: ``subject`` is not ``S<n>``.
+    """
     m = SUBJECT_DIR.fullmatch(subject.strip())
     if m is None:
         raise InputFormatError(f"subject must look like 'S1', got {subject!r}")
@@ -244,8 +282,17 @@ def _calibration_for(root: Path, calibrations: set[Path], sequence_dirs: list[Pa
 def discover(root: str | Path) -> TotalCaptureIndex:
     """Index the TotalCapture files under ``root`` (either layout; see the module notes).
 
-    Raises InputFormatError when ``root`` is not a folder. An empty index is not an error
-    here (its ``layout`` is ``"empty"``); readers raise when asked for a sequence it lacks.
+    An empty index is not an error here (its ``layout`` is ``"empty"``); readers raise when
+    asked for a sequence it lacks.
+
+    Args:
+        root: the dataset root.
+
+    Returns:
+        The index: per ``(subject, sequence)``, the files found.
+
+    Raises:
+        InputFormatError: ``root`` is not a folder.
     """
     root = Path(root)
     if not root.is_dir():

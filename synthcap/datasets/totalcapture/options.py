@@ -132,20 +132,37 @@ class TotalCaptureOptions:
             getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "offsets"))
 
     def offset(self, take: str, stream: str) -> int:
-        """Frames dropped at the start of ``stream`` of take ``take`` (``"s1_walking2"``)."""
+        """Frames dropped at the start of one stream of one take.
+
+        Args:
+            take: the take name (``"s1_walking2"``).
+            stream: one of :data:`STREAMS`; ``"video"`` also reads a bare ``"<take>"`` key.
+
+        Returns:
+            The offset (frames, ``>= 0``; 0 when none is set).
+        """
         value = self.offsets.get(f"{take}.{stream}")
         if value is None and stream == "video":
             value = self.offsets.get(take)
         return int(value or 0)
 
     def for_take(self, take: str) -> dict[str, Any]:
-        """The options that matter for one take, as JSON (its own offsets only): the cache key."""
+        """The options that matter for one take, as JSON: the cache key.
+
+        Args:
+            take: the take name (``"s1_walking2"``).
+
+        Returns:
+            :meth:`to_dict` with ``offsets`` replaced by the take's own ``{stream: frames}`` and
+            ``reader_version`` (:data:`READER_VERSION`) added.
+        """
         d = self.to_dict()
         d["offsets"] = {s: self.offset(take, s) for s in STREAMS}
         d["reader_version"] = READER_VERSION
         return d
 
     def to_dict(self) -> dict[str, Any]:
+        """Every option as JSON-ready values (``cameras`` a list, ``offsets`` a dict)."""
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         d["cameras"] = list(self.cameras)
         d["offsets"] = dict(self.offsets)

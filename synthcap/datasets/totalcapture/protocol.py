@@ -45,7 +45,17 @@ Pair = tuple[str, str]  # (subject "S1", sequence "walking2")
 
 
 def normalise_subject(subject: str) -> str:
-    """``"s1"`` / ``"S1"`` -> ``"S1"``; ConfigError for anything that is not S1 .. S5."""
+    """A TotalCapture subject's canonical name: ``"s1"`` / ``"S1"`` -> ``"S1"``.
+
+    Args:
+        subject: ``S<n>`` in any case.
+
+    Returns:
+        One of :data:`SUBJECTS`.
+
+    Raises:
+        ConfigError: anything that is not S1 .. S5.
+    """
     match = re.fullmatch(r"[sS]([1-9]\d*)", subject.strip())
     if not match or f"S{match.group(1)}" not in SUBJECTS:
         raise ConfigError(f"TotalCapture subject: expected one of {', '.join(SUBJECTS)}, got {subject!r}")
@@ -75,7 +85,17 @@ class Split:
         return normalise_subject(subject) in self.subjects and sequence.lower() in self.sequences
 
     def restricted(self, subjects: Sequence[str]) -> "Split":
-        """The split on ``subjects`` only (each must belong to it)."""
+        """The split on some of its subjects only.
+
+        Args:
+            subjects: subjects of the split (any case).
+
+        Returns:
+            The restricted split.
+
+        Raises:
+            ConfigError: a subject is malformed or not in the split.
+        """
         chosen = tuple(normalise_subject(s) for s in subjects)
         outside = [s for s in chosen if s not in self.subjects]
         if outside:
@@ -89,13 +109,34 @@ SPLITS = {"train": TRAIN, "test": TEST}
 
 
 def get_split(name: str) -> Split:
+    """A split of the protocol by name.
+
+    Args:
+        name: ``"train"`` or ``"test"``.
+
+    Returns:
+        :data:`TRAIN` or :data:`TEST`.
+
+    Raises:
+        ConfigError: an unknown name.
+    """
     if name not in SPLITS:
         raise ConfigError(f"unknown TotalCapture split {name!r}; choose from {', '.join(SPLITS)}")
     return SPLITS[name]
 
 
 def subject_split(subject: str) -> str:
-    """``"seen"`` for S1-S3 (in the training split), ``"unseen"`` for S4-S5."""
+    """Whether the paper's networks saw a subject in training.
+
+    Args:
+        subject: ``S1`` .. ``S5`` (any case).
+
+    Returns:
+        ``"seen"`` for S1-S3 (in the training split), ``"unseen"`` for S4-S5.
+
+    Raises:
+        ConfigError: not S1 .. S5.
+    """
     return "unseen" if normalise_subject(subject) in UNSEEN_SUBJECTS else "seen"
 
 
@@ -110,22 +151,55 @@ def _available(pairs: Iterable[Pair]) -> dict[Pair, Pair]:
 
 
 def split_sequences(split: Split | str, available: Iterable[Pair]) -> list[Pair]:
-    """The pairs of ``split`` that ``available`` has (e.g. ``discover(root).sequences``), in
-    the split's order, as the dataset spells them (``("S1", "walking2")``)."""
+    """The pairs of a split that a dataset on disk has.
+
+    Args:
+        split: a :class:`Split` or its name.
+        available: the dataset's ``(subject, sequence)`` pairs, e.g. ``discover(root).sequences``.
+
+    Returns:
+        The split's pairs found in ``available``, in the split's order, spelled as
+        ``available`` spells them.
+
+    Raises:
+        ConfigError: an unknown split name.
+    """
     split = get_split(split) if isinstance(split, str) else split
     have = _available(available)
     return [have[p] for p in split.pairs() if p in have]
 
 
 def missing_sequences(split: Split | str, available: Iterable[Pair]) -> list[Pair]:
-    """The pairs of ``split`` that ``available`` lacks."""
+    """The pairs of a split that a dataset on disk lacks.
+
+    Args:
+        split: a :class:`Split` or its name.
+        available: the dataset's ``(subject, sequence)`` pairs.
+
+    Returns:
+        The absent pairs, canonical (``("S4", "acting3")``), in the split's order.
+
+    Raises:
+        ConfigError: an unknown split name.
+    """
     split = get_split(split) if isinstance(split, str) else split
     have = _available(available)
     return [p for p in split.pairs() if p not in have]
 
 
 def parse_cameras(text: str) -> tuple[int, ...]:
-    """``"all"`` / ``""`` -> ``()`` (every camera), ``"odd"`` -> (1, 3, 5, 7), ``"1,3,5,7"`` -> (1, 3, 5, 7)."""
+    """Camera numbers from a command-line value.
+
+    Args:
+        text: ``"all"`` / ``""`` (every camera), ``"odd"`` (1, 3, 5, 7) or comma-separated
+            1-based numbers (``"1,3,5,7"``).
+
+    Returns:
+        The camera numbers; ``()`` for every camera.
+
+    Raises:
+        ConfigError: not numbers, or numbers that :func:`check_cameras` refuses.
+    """
     text = text.strip().lower()
     if text in CAMERA_SUBSETS or not text:
         return CAMERA_SUBSETS.get(text, ())
@@ -138,7 +212,18 @@ def parse_cameras(text: str) -> tuple[int, ...]:
 
 
 def check_cameras(cameras: Sequence[int]) -> tuple[int, ...]:
-    """Validate 1-based camera numbers: within 1..8, no repeats, at least 2 (a hull needs two views)."""
+    """Validate 1-based TotalCapture camera numbers.
+
+    Args:
+        cameras: camera numbers; empty means every camera.
+
+    Returns:
+        The numbers as a tuple of ints (``()`` unchanged).
+
+    Raises:
+        ConfigError: a number outside 1..8, a repeat, or a single camera (a hull needs two
+            views).
+    """
     cameras = tuple(int(c) for c in cameras)
     if not cameras:
         return ()
@@ -156,9 +241,15 @@ def check_cameras(cameras: Sequence[int]) -> tuple[int, ...]:
 class Protocol:
     """One evaluation / training protocol on TotalCapture.
 
-    split: ``train`` or ``test``. subjects: restrict the split to these (``()`` = all of it).
-    joint_set: ``tc17`` (paper) or ``tc16``. cameras: 1-based camera numbers (``()`` = all 8).
-    frame_step: use every ``frame_step``-th frame (>= 1).
+    Attributes:
+        split: ``train`` or ``test``.
+        subjects: restrict the split to these (``()`` = all of it).
+        joint_set: ``tc17`` (paper) or ``tc16``.
+        cameras: 1-based camera numbers (``()`` = all 8).
+        frame_step: use every ``frame_step``-th frame (>= 1; 1 = 60 Hz).
+
+    Raises:
+        ConfigError: on construction, for any value outside those.
     """
 
     split: str = "test"
@@ -178,24 +269,58 @@ class Protocol:
         self.selected_split()  # subjects must belong to the split
 
     def selected_split(self) -> Split:
+        """The split, restricted to :attr:`subjects` when they are given."""
         split = get_split(self.split)
         return split.restricted(self.subjects) if self.subjects else split
 
     def sequences(self, available: Iterable[Pair]) -> list[Pair]:
-        """The protocol's (subject, sequence) pairs that ``available`` has."""
+        """The protocol's pairs that a dataset on disk has (:func:`split_sequences`).
+
+        Args:
+            available: the dataset's ``(subject, sequence)`` pairs.
+
+        Returns:
+            The pairs found, in the split's order, spelled as ``available`` spells them.
+        """
         return split_sequences(self.selected_split(), available)
 
     def missing(self, available: Iterable[Pair]) -> list[Pair]:
+        """The protocol's pairs that a dataset on disk lacks (:func:`missing_sequences`).
+
+        Args:
+            available: the dataset's ``(subject, sequence)`` pairs.
+
+        Returns:
+            The absent pairs, canonical.
+        """
         return missing_sequences(self.selected_split(), available)
 
     def reader_options(self, base: TotalCaptureOptions | None = None) -> TotalCaptureOptions:
-        """``base`` (default: the reader's defaults) with this protocol's cameras and frame step."""
+        """Reader options with this protocol's cameras and frame step.
+
+        Args:
+            base: the other options; None takes the reader's defaults.
+
+        Returns:
+            ``base`` with ``cameras`` and ``frame_step`` replaced.
+        """
         return dataclasses.replace(base or TotalCaptureOptions(), cameras=self.cameras, frame_step=self.frame_step)
 
 
 def sequence_detections(template: str, pair: Pair) -> str:
-    """The 2D detections source of one sequence: ``template`` with ``{take}`` (``s1_walking2``),
-    ``{subject}`` (``S1``) and ``{sequence}`` (``walking2``) filled in."""
+    """The 2D detections source of one sequence, from a template.
+
+    Args:
+        template: a path with ``{take}`` (``s1_walking2``), ``{subject}`` (``S1``) and
+            ``{sequence}`` (``walking2``) placeholders (or none).
+        pair: ``(subject, sequence)``.
+
+    Returns:
+        The filled-in path.
+
+    Raises:
+        ConfigError: another placeholder, or a subject that is not S1 .. S5.
+    """
     subject, sequence = normalise_subject(pair[0]), pair[1].lower()
     try:
         return template.format(take=f"{subject.lower()}_{sequence}", subject=subject, sequence=sequence)
@@ -207,12 +332,27 @@ def sequence_detections(template: str, pair: Pair) -> str:
 def import_split(root: str | Path, cache: str | Path, protocol: Protocol, options: TotalCaptureOptions | None = None,
                  log: Callable[[str], None] = print) -> list[Path]:
     """The take files of the protocol's sequences under ``root``, imported into ``cache``
-    (reused when already there with the same options). Raises InputFormatError when the
-    dataset has none of them; logs the ones it lacks.
+    (reused when already there with the same options).
 
     2D detections (``options.detections``) belong to one sequence each, so with several
     sequences the source must name them by a placeholder (:func:`sequence_detections`, e.g.
-    ``openpose/{take}`` or ``detections/{take}.npz``)."""
+    ``openpose/{take}`` or ``detections/{take}.npz``).
+
+    Args:
+        root: the dataset root.
+        cache: the cache folder.
+        protocol: which sequences, cameras and frame step.
+        options: the other reader options (None: defaults).
+        log: where the line naming the split's absent sequences goes.
+
+    Returns:
+        The take files, in the split's order.
+
+    Raises:
+        InputFormatError: the dataset has none of the split's sequences, or a file is
+            malformed.
+        ConfigError: one detections source for several sequences, or a bad placeholder.
+    """
     # deferred: the cache loads torch, cv2 and h5py; the split tables here are read without them
     from synthcap.datasets.totalcapture.cache import import_totalcapture
 
@@ -242,6 +382,17 @@ def select_fraction(count: int, fraction: float, seed: int = 0) -> np.ndarray:
     The items are ranked by one seeded permutation and the first ``round(fraction * count)``
     kept, so for one seed a smaller fraction is a subset of a larger one (a Table 8 style
     study trains on nested subsets).
+
+    Args:
+        count: number of items (``>= 1``).
+        fraction: share to keep, in (0, 1].
+        seed: seed of the permutation.
+
+    Returns:
+        ``(K,)`` int64 indices, increasing.
+
+    Raises:
+        ConfigError: ``fraction`` outside (0, 1] or ``count < 1``.
     """
     if not 0.0 < fraction <= 1.0:
         raise ConfigError(f"fraction: expected 0 < fraction <= 1, got {fraction!r}")

@@ -67,7 +67,15 @@ IMU_ONLY_NOTE = ("none: the sequence has no video or matte video (IMU and Vicon 
 
 
 def snap_matte(matte: np.ndarray, snap: float) -> np.ndarray:
-    """Values within ``snap`` of 0 or 1 set to exactly 0 or 1 (compression ringing; in place)."""
+    """Snap matte values within ``snap`` of 0 or 1 to exactly 0 or 1 (compression ringing).
+
+    Args:
+        matte: float matte in [0, 1], any shape (modified in place).
+        snap: the margin, in [0, 0.5); 0 leaves the matte as it is.
+
+    Returns:
+        ``matte``.
+    """
     if snap > 0:
         matte[matte < snap] = 0.0
         matte[matte > 1.0 - snap] = 1.0
@@ -79,12 +87,36 @@ def read_cameras(path: str | Path) -> list[Camera]:
 
     The file maps the Vicon world (Y up, metres: the ground truth's inches x 0.0254) to the
     camera, ``x_cam = R x_yup + t``; with ``x_zup = C x_yup`` (C = ``Y_UP_TO_Z_UP``) that is
-    ``R C^T`` in the Z-up world, ``t`` unchanged."""
+    ``R C^T`` in the Z-up world, ``t`` unchanged.
+
+    Args:
+        path: the ``calibration.cal``.
+
+    Returns:
+        ``cam1 .. camN`` at the native image size (pixels), world Z-up, metres.
+
+    Raises:
+        CalibrationFormatError: a malformed file (:func:`~synthcap.cameras.read_calibration`).
+    """
     return [c.in_world(rotations.Y_UP_TO_Z_UP) for c in read_calibration(path)]
 
 
 def select_cameras(cameras: list[Camera], numbers: tuple[int, ...], width: int, path: Path) -> tuple[list[int], list[Camera]]:
-    """The chosen 1-based camera numbers (all when empty) and their cameras at ``width`` px."""
+    """The chosen cameras, scaled to the output width.
+
+    Args:
+        cameras: every camera of the calibration, in camera order.
+        numbers: 1-based camera numbers; empty chooses all.
+        width: output image width (px; the height follows the aspect ratio); 0 keeps the
+            native size.
+        path: the calibration file, for the message.
+
+    Returns:
+        ``(numbers, cameras)``: the 1-based numbers and their cameras, in that order.
+
+    Raises:
+        ConfigError: a number beyond the calibration's cameras.
+    """
     numbers = list(numbers) or list(range(1, len(cameras) + 1))
     bad = [k for k in numbers if k > len(cameras)]
     if bad:
@@ -122,7 +154,17 @@ def _load_plates(source: str, numbers: list[int], sizes: list[tuple[int, int]]) 
 
 
 def missing_files(src: SequenceSources, numbers: list[int], options: TotalCaptureOptions) -> list[str]:
-    """What ``src`` lacks to be read with ``options`` for cameras ``numbers`` (empty: nothing)."""
+    """What a sequence lacks to be read with some options.
+
+    Args:
+        src: the sequence's files.
+        numbers: the 1-based cameras wanted.
+        options: which videos (RGB for ``matte="subtract"`` or ``rgb``, matte videos for
+            ``"provided"``) and whether the IMU calibration files count.
+
+    Returns:
+        One readable line per absent file; empty when it can be read.
+    """
     return src.missing(numbers, videos=options.matte == "subtract" or options.rgb,
                        mattes=options.matte == "provided", imu_calibration=options.imu_calibration == "files")
 
@@ -225,10 +267,12 @@ class TotalCaptureTake:
     # ------------------------------------------------------------------ setup
     @property
     def num_frames(self) -> int:
+        """Frames ``T`` of the take, as aligned and subsampled."""
         return self.alignment.num_frames
 
     @property
     def sizes(self) -> list[tuple[int, int]]:
+        """Per chosen camera, the output image ``(width, height)`` in pixels."""
         return [(c.width, c.height) for c in self.cameras]
 
     def _video_paths(self, kind: str) -> list[Path]:
@@ -306,11 +350,26 @@ class TotalCaptureTake:
 
     # ------------------------------------------------------------------ frames
     def imu_arrays(self) -> dict[str, np.ndarray]:
-        """The take's IMU arrays: orientation, acceleration, gyro, magnetometer ``(T, S, .)``, valid ``(T, S)``."""
+        """The take's IMU arrays, in :data:`~synthcap.motion.joint_sets.IMU_NAMES` order, as Xsens
+        gives them (invalid readings NaN).
+
+        Returns:
+            ``orientation (T, S, 4)`` wxyz sensor -> IMU world, ``acceleration (T, S, 3)`` m/s^2,
+            ``gyro (T, S, 3)`` rad/s and ``magnetometer (T, S, 3)`` in the sensor frame (NaN
+            without an AuxFields file), ``valid (T, S)`` bool.
+        """
         return dict(self._imu)
 
     def clean_plates(self) -> list[np.ndarray]:
-        """Per chosen camera ``(H, W, 3)`` uint8 RGB at the output size: given or estimated."""
+        """The clean plate of every chosen camera: given (``options.clean_plate``) or estimated
+        from the video (cached after the first call).
+
+        Returns:
+            Per camera, ``(H, W, 3)`` uint8 RGB at the output size.
+
+        Raises:
+            InputFormatError: a given plate is missing or unreadable, or a video is.
+        """
         if self._plates is None:
             a, sizes = self.alignment, self.sizes
             if self.options.clean_plate:
@@ -321,7 +380,16 @@ class TotalCaptureTake:
         return self._plates
 
     def samples(self) -> Iterator[Sample]:
-        """All frames in order, decoding one frame per camera and video at a time."""
+        """All frames in order, decoding one frame per camera and video at a time.
+
+        Yields:
+            One :class:`~synthcap.data.sample.Sample` per take frame (module notes: mattes
+            ``(V, H, W)`` float32 in [0, 1], joints ``(21, 3)`` world Z-up metres, IMU readings,
+            semantic channels when detections are given).
+
+        Raises:
+            InputFormatError: a video cannot be read or ends early.
+        """
         streams = {kind: [VideoStream(p, size) for p, size in zip(self._video_paths(kind), self.sizes)]
                    for kind in self._video_kinds()}  # fmt: skip
         flat = [s for group in streams.values() for s in group]
@@ -343,7 +411,18 @@ class TotalCaptureTake:
                 s.close()
 
     def sample(self, t: int) -> Sample:
-        """Frame ``t`` alone (seeks in every video; use :meth:`samples` to go through a take)."""
+        """Frame ``t`` alone (seeks in every video; use :meth:`samples` to go through a take).
+
+        Args:
+            t: 0-based take frame.
+
+        Returns:
+            The sample (as :meth:`samples` yields it).
+
+        Raises:
+            IndexError: ``t`` outside ``[0, num_frames)``.
+            InputFormatError: a video cannot be read.
+        """
         if not 0 <= t < self.num_frames:
             raise IndexError(f"take {self.info.name!r} has {self.num_frames} frames, asked for frame {t}")
         frame = self._video_frame(t)
@@ -393,7 +472,18 @@ class TotalCaptureTake:
         return None if self._hull is None else self._hull.grid
 
     def pvh(self, sample: Sample) -> tuple[np.ndarray, np.ndarray]:
-        """PVH ``(1 + C, X, Y, Z)`` float32 (matte, then semantic channels) and its ``(3,)`` centre, world m."""
+        """The probabilistic visual hull of one sample.
+
+        Args:
+            sample: a sample of this take.
+
+        Returns:
+            ``(pvh, centre)``: ``(1 + C, X, Y, Z)`` float32 (matte, then semantic channels) on
+            :attr:`pvh_grid`, and the grid's ``(3,)`` centre, world Z-up metres.
+
+        Raises:
+            ConfigError: the take was read with ``pvh=False``.
+        """
         if self._hull is None:
             raise ConfigError(f"take {self.info.name!r} was read with pvh=False")
         return self._hull.of_sample(sample)
@@ -410,8 +500,16 @@ class TotalCaptureTake:
 
 def read_sequence(root: str | Path | TotalCaptureIndex, subject: str, sequence: str,
                   options: TotalCaptureOptions = TotalCaptureOptions()) -> TotalCaptureTake:
-    """Sequence ``sequence`` (``"walking2"``) of ``subject`` (``"S1"``) under ``root`` (a folder
-    in either layout, or its :func:`discover` index) as a :class:`TotalCaptureTake`.
+    """One sequence of the dataset as a :class:`TotalCaptureTake`.
+
+    Args:
+        root: a folder in either layout, or its :func:`discover` index.
+        subject: ``"S1"`` (any case).
+        sequence: ``"walking2"``.
+        options: what to make of it.
+
+    Returns:
+        The take; the small files are read now, the videos frame by frame later.
 
     Raises:
         InputFormatError: the sequence is not there, a file it needs is missing (all

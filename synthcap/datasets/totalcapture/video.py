@@ -28,7 +28,19 @@ SEEK_GAP = 48
 
 
 class VideoStream:
-    """One mp4 file; ``size = (width, height)`` of the frames it returns (None: native)."""
+    """One mp4 file read with OpenCV, one frame at a time.
+
+    Args:
+        path: the video.
+        size: ``(width, height)`` (px) of the frames it returns; None keeps the native size.
+
+    Attributes:
+        native_size: ``(width, height)`` of the file (px). num_frames: frames its header
+        promises. fps: its frame rate (Hz). size: ``(width, height)`` of returned frames.
+
+    Raises:
+        InputFormatError: OpenCV cannot open the file, or it has no frames.
+    """
 
     def __init__(self, path: str | Path, size: tuple[int, int] | None = None):
         self.path = Path(path)
@@ -45,6 +57,7 @@ class VideoStream:
         self._next = 0  # index of the frame the next grab returns
 
     def close(self) -> None:
+        """Release the file (also done on leaving a ``with`` block)."""
         self._cap.release()
 
     def __enter__(self) -> "VideoStream":
@@ -68,8 +81,19 @@ class VideoStream:
             "(a truncated file? set an offset or max_frames to stay inside it)", self.path)
 
     def read(self, index: int, grey: bool = False) -> np.ndarray:
-        """Frame ``index`` (0-based) as RGB ``(H, W, 3)`` uint8 at :attr:`size`, or ``(H, W)``
-        uint8 grey (``grey``: for matte videos; converted before resizing, which is 3x cheaper)."""
+        """One frame of the video.
+
+        Args:
+            index: 0-based frame.
+            grey: return grey ``(H, W)`` (for matte videos; converted before resizing, which is
+                3x cheaper) instead of RGB.
+
+        Returns:
+            ``(H, W, 3)`` uint8 RGB, or ``(H, W)`` uint8 grey, at :attr:`size`.
+
+        Raises:
+            InputFormatError: the video ends before ``index``.
+        """
         self._goto(index)
         ok, frame = self._cap.read()
         if not ok:
@@ -82,25 +106,69 @@ class VideoStream:
         return frame
 
     def frames(self, start: int, count: int, step: int = 1) -> Iterator[np.ndarray]:
-        """Frames ``start, start + step, ...`` (``count`` of them), in order."""
+        """Frames ``start, start + step, ...`` in order, RGB (see :meth:`read`).
+
+        Args:
+            start: first 0-based frame.
+            count: number of frames.
+            step: frames between two returned ones.
+
+        Yields:
+            ``(H, W, 3)`` uint8 RGB frames at :attr:`size`.
+
+        Raises:
+            InputFormatError: the video ends early.
+        """
         for k in range(count):
             yield self.read(start + k * step)
 
 
 def matte_image(frame_grey: np.ndarray) -> np.ndarray:
-    """A matte-video frame read ``grey`` ``(..., H, W)`` uint8 -> float32 in [0, 1]."""
+    """A matte-video frame read ``grey`` as a soft matte.
+
+    Args:
+        frame_grey: ``(..., H, W)`` uint8.
+
+    Returns:
+        ``(..., H, W)`` float32 in [0, 1] (value / 255).
+    """
     return frame_grey.astype(np.float32) * np.float32(1.0 / 255.0)
 
 
 def sample_indices(start: int, count: int, step: int, samples: int) -> list[int]:
-    """Up to ``samples`` frame indices spread evenly over ``start + step * (0 .. count - 1)``."""
+    """Frame indices spread evenly over a range.
+
+    Args:
+        start: first frame of the range (0-based).
+        count: frames in the range.
+        step: frames between two frames of the range.
+        samples: how many to pick (fewer if ``count`` is smaller).
+
+    Returns:
+        Up to ``samples`` distinct indices of ``start + step * (0 .. count - 1)``, increasing.
+    """
     picks = np.unique(np.linspace(0, count - 1, min(samples, count)).round().astype(int))
     return [start + step * int(k) for k in picks]
 
 
 def estimate_clean_plate(path: str | Path, size: tuple[int, int] | None, start: int, count: int, step: int = 1,
                          samples: int = 32) -> np.ndarray:
-    """Per-pixel median ``(H, W, 3)`` uint8 RGB of ``samples`` frames spread over the range."""
+    """The per-pixel median of ``samples`` frames spread over a range of a video.
+
+    Args:
+        path: the camera's RGB video.
+        size: ``(width, height)`` (px) of the plate; None keeps the native size.
+        start: first frame of the range (0-based).
+        count: frames in the range.
+        step: frames between two frames of the range.
+        samples: frames to take the median of.
+
+    Returns:
+        ``(H, W, 3)`` uint8 RGB.
+
+    Raises:
+        InputFormatError: the video cannot be opened or ends early.
+    """
     with VideoStream(path, size) as video:
         frames = (video.read(i) for i in sample_indices(start, count, step, samples))
         return median_clean_plate(frames, max_samples=max(samples, 1))
