@@ -142,7 +142,11 @@ def over_lookback(trust: JointTrust, lookback: int, before: JointTrust | None = 
 
 
 class LookbackTrust:
-    """:func:`over_lookback` pushed frame by frame (or in chunks): the same flags."""
+    """:func:`over_lookback` pushed frame by frame (or in chunks): the same flags.
+
+    Args:
+        lookback: window length (frames, ``>= 1``).
+    """
 
     def __init__(self, lookback: int):
         self.lookback = lookback

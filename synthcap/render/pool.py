@@ -143,6 +143,16 @@ class RenderPool:
     """``workers`` processes rendering frames given as ``qpos`` rows (``(T, nq)``).
 
     Use as a context manager or call :meth:`close`.
+
+    Args:
+        model: the compiled scene (:func:`~synthcap.render.scene.build_scene`).
+        cameras: its calibrated cameras (rescaled to ``config``'s size by each worker).
+        geom_labels: ``(ngeom,)`` part label per geom (0 = not the humanoid).
+        config: output size, supersampling, distortion.
+        workers: processes (``>= 1``), each with its own GL context.
+
+    Raises:
+        ConfigError: ``workers < 1``.
     """
 
     def __init__(

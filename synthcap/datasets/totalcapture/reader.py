@@ -224,10 +224,25 @@ def _sensor_line(path: Path, frame: int, name: str) -> int | None:
 class TotalCaptureTake:
     """A TotalCapture sequence, read lazily frame by frame (see the module notes).
 
-    Attributes: ``info`` (:class:`TakeInfo`), ``num_frames``, ``alignment``
-    (:class:`Alignment`: stream lengths and starts), ``joints (T, 21, 3)`` world metres,
-    ``joint_orientations (T, 21, 4)`` wxyz, ``sources`` (the files). Videos are opened
-    per :meth:`samples` pass and closed at its end.
+    Videos are opened per :meth:`samples` pass and closed at its end.
+
+    Args:
+        sources: the sequence's files (:func:`discover`).
+        options: what to make of them.
+
+    Attributes:
+        info: the :class:`TakeInfo` (cameras at the output size, world Z-up metres; 60 Hz /
+            ``frame_step``).
+        num_frames: frames ``T``. alignment: the :class:`Alignment` (stream lengths and starts).
+        joints: ``(T, 21, 3)`` TC21 joint positions, world Z-up metres.
+        joint_orientations: ``(T, 21, 4)`` wxyz bone -> world.
+        sources: the files.
+
+    Raises:
+        InputFormatError: ambiguous or missing files, or a malformed one.
+        ConfigError: an option does not fit the data (camera numbers, detections on an
+            IMU-only sequence, a calibration window past the take or one that determines no
+            calibration).
     """
 
     def __init__(self, sources: SequenceSources, options: TotalCaptureOptions = TotalCaptureOptions()):
