@@ -13,7 +13,10 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from synthcap.errors import ConfigError, SynthcapError
+from synthcap.motion.joint_sets import find_name_table
 
 # Inclusive ranges of numeric options: the procedural motions' 10 minutes bound the demo; a
 # T-pose prefix of a minute is far more than calibration needs; seeds are 32-bit.
@@ -26,7 +29,17 @@ OPTION_RANGES: dict[str, tuple[float, float]] = {
 
 
 def check_options(args: argparse.Namespace, *names: str) -> None:
-    """Raise ConfigError naming ``--option`` and its range for a value outside :data:`OPTION_RANGES`."""
+    """Check numeric command-line options against :data:`OPTION_RANGES`.
+
+    Args:
+        args: the parsed command line.
+        *names: the option attributes to check (``"seconds"``, ``"seed"``, ...), each a key of
+            :data:`OPTION_RANGES`.
+
+    Raises:
+        ConfigError: a value lies outside its inclusive range or is NaN; the message names
+            ``--option`` and the range.
+    """
     for name in names:
         lo, hi = OPTION_RANGES[name]
         value = getattr(args, name)
@@ -53,8 +66,7 @@ def _add_replay(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_replay(args: argparse.Namespace) -> int:
-    import numpy as np
-
+    # deferred: the humanoid and the replay load mujoco and dm_control, the motion readers scipy
     from synthcap.body.humanoid import build_humanoid_for_motion, standing_frame
     from synthcap.motion.sources import load_motion
     from synthcap.replay import KinematicReplay
@@ -82,10 +94,6 @@ def _run_replay(args: argparse.Namespace) -> int:
 
 
 def _write_joints(path: Path, motion, result) -> None:
-    import numpy as np
-
-    from synthcap.motion.joint_sets import find_name_table
-
     arrays = {
         "joint_names": np.array(motion.skeleton.names),
         "joint_positions": result.joint_positions,
@@ -117,7 +125,7 @@ def _add_demo(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_demo(args: argparse.Namespace) -> int:
-    from synthcap.render.demo import render_demo
+    from synthcap.render.demo import render_demo  # deferred: mujoco, dm_control and cv2 are heavy
 
     check_options(args, "seconds", "seed")
     written = render_demo(args.out, seconds=args.seconds, seed=args.seed)
@@ -146,7 +154,7 @@ def _add_imu(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_imu(args: argparse.Namespace) -> int:
-    from synthcap.imu.take import simulate_take
+    from synthcap.imu.take import simulate_take  # deferred: matplotlib and scipy are heavy
 
     check_options(args, "tpose_seconds", "skip_frames", "seed")
     readings, paths = simulate_take(
@@ -160,6 +168,7 @@ def _run_imu(args: argparse.Namespace) -> int:
 
 
 def _add_dataset_commands(sub: argparse._SubParsersAction) -> None:
+    # deferred: these modules load torch, cv2, h5py and mujoco; ``import synthcap.cli`` stays light
     from synthcap.datasets.totalcapture.export import add_export_parser
     from synthcap.synth.generate_cli import add_generate_parser
     from synthcap.data.inspect_take import add_inspect_parser
@@ -190,6 +199,11 @@ COMMANDS = (_add_replay, _add_imu, _add_demo, _add_dataset_commands)
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``synthcap`` argument parser with every subcommand (each sets ``func``, its job).
+
+    Returns:
+        The parser; building it imports the dataset, training and evaluation commands' modules.
+    """
     parser = argparse.ArgumentParser(
         prog="synthcap",
         description="Simulated multi-view video + IMU capture of a MuJoCo humanoid, and the "
@@ -202,6 +216,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the ``synthcap`` command.
+
+    Sets ``MUJOCO_GL=egl`` unless the environment names another backend, parses ``argv`` and
+    runs the subcommand's job.
+
+    Args:
+        argv: the arguments after the program name; None takes ``sys.argv[1:]``.
+
+    Returns:
+        The exit status: the job's (0 on success), 2 when it raised a
+        :class:`~synthcap.errors.SynthcapError` (printed as one line on stderr,
+        ``synthcap <cmd>: error: ...``). argparse exits with 2 itself on a bad command line.
+    """
     # Offscreen EGL unless the user chose another backend; must precede any mujoco import.
     os.environ.setdefault("MUJOCO_GL", "egl")
     args = build_parser().parse_args(argv)

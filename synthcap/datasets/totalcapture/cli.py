@@ -6,7 +6,9 @@ import argparse
 import dataclasses
 from pathlib import Path
 
+from synthcap.datasets.totalcapture.layout import discover
 from synthcap.datasets.totalcapture.options import IMU_CALIBRATIONS, MATTE_SOURCES, TotalCaptureOptions
+from synthcap.errors import ConfigError
 
 
 def _cameras(text: str) -> tuple[int, ...]:
@@ -34,7 +36,14 @@ class _Defaults:
 
 
 def add_import_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add ``import-totalcapture`` to the ``synthcap`` subcommands."""
+    """Add ``import-totalcapture`` to the ``synthcap`` subcommands.
+
+    Args:
+        subparsers: the ``synthcap`` parser's subcommands.
+
+    Returns:
+        The new subcommand's parser (its ``func`` runs the import).
+    """
     p = subparsers.add_parser(
         "import-totalcapture",
         help="read the TotalCapture dataset (either layout) into a cache of HDF5 takes",
@@ -82,6 +91,17 @@ def add_import_parser(subparsers: argparse._SubParsersAction) -> argparse.Argume
 
 
 def options_from_args(args: argparse.Namespace) -> TotalCaptureOptions:
+    """The reader options given on an ``import-totalcapture`` command line.
+
+    Args:
+        args: the parsed command line of :func:`add_import_parser`'s subcommand.
+
+    Returns:
+        The validated options.
+
+    Raises:
+        ConfigError: an option is out of range (:class:`TotalCaptureOptions` checks them).
+    """
     return TotalCaptureOptions(
         cameras=args.cameras, matte=args.matte, matte_snap=args.matte_snap, clean_plate=args.clean_plate, plate_samples=args.plate_samples,
         subtraction_threshold=args.subtraction_threshold, subtraction_presmooth=args.subtraction_presmooth,
@@ -94,8 +114,8 @@ def options_from_args(args: argparse.Namespace) -> TotalCaptureOptions:
 
 
 def _run_import(args: argparse.Namespace) -> int:
+    # deferred: the cache loads torch, cv2 and h5py, and this module is on the CLI parser path
     from synthcap.datasets.totalcapture.cache import import_totalcapture
-    from synthcap.datasets.totalcapture.layout import discover
 
     index = discover(args.root)
     print(f"found       {len(index.sequences)} sequence(s) under {args.root} ({index.layout} layout)")
@@ -107,8 +127,6 @@ def _run_import(args: argparse.Namespace) -> int:
             print(f"sequence    {subject} {sequence}" + (f"   {kind}" if kind else ""))
         return 0
     if args.out is None:
-        from synthcap.errors import ConfigError
-
         raise ConfigError("import-totalcapture: --out CACHE is needed to import (only --list works without it)")
     options = options_from_args(args)
     if options.width == 0 and options.pvh:

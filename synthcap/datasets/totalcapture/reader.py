@@ -51,7 +51,9 @@ from synthcap.imu.readings import ImuCalibration
 from synthcap.motion.joint_sets import IMU_NAMES, IMU_SEGMENTS, TC21
 from synthcap.motion.totalcapture_gt import TOTALCAPTURE_FPS, read_totalcapture_gt
 from synthcap.npz_input import NpzArrays
+from synthcap.vision.frame_hull import FrameHull
 from synthcap.vision.matting import SubtractionConfig, background_subtraction_matte
+from synthcap.vision.semantic import channel_names, semantic_channels_from_detections
 
 SOURCE = "totalcapture"
 PLATE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp")
@@ -65,7 +67,15 @@ IMU_ONLY_NOTE = ("none: the sequence has no video or matte video (IMU and Vicon 
 
 
 def snap_matte(matte: np.ndarray, snap: float) -> np.ndarray:
-    """Values within ``snap`` of 0 or 1 set to exactly 0 or 1 (compression ringing; in place)."""
+    """Snap matte values within ``snap`` of 0 or 1 to exactly 0 or 1 (compression ringing).
+
+    Args:
+        matte: float matte in [0, 1], any shape (modified in place).
+        snap: the margin, in [0, 0.5); 0 leaves the matte as it is.
+
+    Returns:
+        ``matte``.
+    """
     if snap > 0:
         matte[matte < snap] = 0.0
         matte[matte > 1.0 - snap] = 1.0
@@ -77,12 +87,36 @@ def read_cameras(path: str | Path) -> list[Camera]:
 
     The file maps the Vicon world (Y up, metres: the ground truth's inches x 0.0254) to the
     camera, ``x_cam = R x_yup + t``; with ``x_zup = C x_yup`` (C = ``Y_UP_TO_Z_UP``) that is
-    ``R C^T`` in the Z-up world, ``t`` unchanged."""
+    ``R C^T`` in the Z-up world, ``t`` unchanged.
+
+    Args:
+        path: the ``calibration.cal``.
+
+    Returns:
+        ``cam1 .. camN`` at the native image size (pixels), world Z-up, metres.
+
+    Raises:
+        CalibrationFormatError: a malformed file (:func:`~synthcap.cameras.read_calibration`).
+    """
     return [c.in_world(rotations.Y_UP_TO_Z_UP) for c in read_calibration(path)]
 
 
 def select_cameras(cameras: list[Camera], numbers: tuple[int, ...], width: int, path: Path) -> tuple[list[int], list[Camera]]:
-    """The chosen 1-based camera numbers (all when empty) and their cameras at ``width`` px."""
+    """The chosen cameras, scaled to the output width.
+
+    Args:
+        cameras: every camera of the calibration, in camera order.
+        numbers: 1-based camera numbers; empty chooses all.
+        width: output image width (px; the height follows the aspect ratio); 0 keeps the
+            native size.
+        path: the calibration file, for the message.
+
+    Returns:
+        ``(numbers, cameras)``: the 1-based numbers and their cameras, in that order.
+
+    Raises:
+        ConfigError: a number beyond the calibration's cameras.
+    """
     numbers = list(numbers) or list(range(1, len(cameras) + 1))
     bad = [k for k in numbers if k > len(cameras)]
     if bad:
@@ -120,7 +154,17 @@ def _load_plates(source: str, numbers: list[int], sizes: list[tuple[int, int]]) 
 
 
 def missing_files(src: SequenceSources, numbers: list[int], options: TotalCaptureOptions) -> list[str]:
-    """What ``src`` lacks to be read with ``options`` for cameras ``numbers`` (empty: nothing)."""
+    """What a sequence lacks to be read with some options.
+
+    Args:
+        src: the sequence's files.
+        numbers: the 1-based cameras wanted.
+        options: which videos (RGB for ``matte="subtract"`` or ``rgb``, matte videos for
+            ``"provided"``) and whether the IMU calibration files count.
+
+    Returns:
+        One readable line per absent file; empty when it can be read.
+    """
     return src.missing(numbers, videos=options.matte == "subtract" or options.rgb,
                        mattes=options.matte == "provided", imu_calibration=options.imu_calibration == "files")
 
@@ -180,10 +224,25 @@ def _sensor_line(path: Path, frame: int, name: str) -> int | None:
 class TotalCaptureTake:
     """A TotalCapture sequence, read lazily frame by frame (see the module notes).
 
-    Attributes: ``info`` (:class:`TakeInfo`), ``num_frames``, ``alignment``
-    (:class:`Alignment`: stream lengths and starts), ``joints (T, 21, 3)`` world metres,
-    ``joint_orientations (T, 21, 4)`` wxyz, ``sources`` (the files). Videos are opened
-    per :meth:`samples` pass and closed at its end.
+    Videos are opened per :meth:`samples` pass and closed at its end.
+
+    Args:
+        sources: the sequence's files (:func:`discover`).
+        options: what to make of them.
+
+    Attributes:
+        info: the :class:`TakeInfo` (cameras at the output size, world Z-up metres; 60 Hz /
+            ``frame_step``).
+        num_frames: frames ``T``. alignment: the :class:`Alignment` (stream lengths and starts).
+        joints: ``(T, 21, 3)`` TC21 joint positions, world Z-up metres.
+        joint_orientations: ``(T, 21, 4)`` wxyz bone -> world.
+        sources: the files.
+
+    Raises:
+        InputFormatError: ambiguous or missing files, or a malformed one.
+        ConfigError: an option does not fit the data (camera numbers, detections on an
+            IMU-only sequence, a calibration window past the take or one that determines no
+            calibration).
     """
 
     def __init__(self, sources: SequenceSources, options: TotalCaptureOptions = TotalCaptureOptions()):
@@ -218,17 +277,17 @@ class TotalCaptureTake:
         self._plates: list[np.ndarray] | None = None
         self._hull = None
         if options.pvh and not self.imu_only:
-            from synthcap.vision.frame_hull import FrameHull  # the synthetic takes' per-frame PVH
-
-            self._hull = FrameHull(self.cameras)
+            self._hull = FrameHull(self.cameras)  # the synthetic takes' per-frame PVH
 
     # ------------------------------------------------------------------ setup
     @property
     def num_frames(self) -> int:
+        """Frames ``T`` of the take, as aligned and subsampled."""
         return self.alignment.num_frames
 
     @property
     def sizes(self) -> list[tuple[int, int]]:
+        """Per chosen camera, the output image ``(width, height)`` in pixels."""
         return [(c.width, c.height) for c in self.cameras]
 
     def _video_paths(self, kind: str) -> list[Path]:
@@ -281,8 +340,6 @@ class TotalCaptureTake:
                               f"({(window.stop - window.start) / TOTALCAPTURE_FPS:.1f} s): {exc}; {fix}") from None
 
     def _info(self, calibration: ImuCalibration, imu: _ImuData) -> TakeInfo:
-        from synthcap.vision.semantic import channel_names
-
         src, opts = self.sources, self.options
         semantic = () if self.detections is None else channel_names(opts.semantic_mode, self.detections.joint_names)
         files = {k: str(getattr(src, k)) for k in ("calibration", "gt_pos", "gt_ori", "sensors", "aux", "imu_ref", "imu_bone")
@@ -308,11 +365,26 @@ class TotalCaptureTake:
 
     # ------------------------------------------------------------------ frames
     def imu_arrays(self) -> dict[str, np.ndarray]:
-        """The take's IMU arrays: orientation, acceleration, gyro, magnetometer ``(T, S, .)``, valid ``(T, S)``."""
+        """The take's IMU arrays, in :data:`~synthcap.motion.joint_sets.IMU_NAMES` order, as Xsens
+        gives them (invalid readings NaN).
+
+        Returns:
+            ``orientation (T, S, 4)`` wxyz sensor -> IMU world, ``acceleration (T, S, 3)`` m/s^2,
+            ``gyro (T, S, 3)`` rad/s and ``magnetometer (T, S, 3)`` in the sensor frame (NaN
+            without an AuxFields file), ``valid (T, S)`` bool.
+        """
         return dict(self._imu)
 
     def clean_plates(self) -> list[np.ndarray]:
-        """Per chosen camera ``(H, W, 3)`` uint8 RGB at the output size: given or estimated."""
+        """The clean plate of every chosen camera: given (``options.clean_plate``) or estimated
+        from the video (cached after the first call).
+
+        Returns:
+            Per camera, ``(H, W, 3)`` uint8 RGB at the output size.
+
+        Raises:
+            InputFormatError: a given plate is missing or unreadable, or a video is.
+        """
         if self._plates is None:
             a, sizes = self.alignment, self.sizes
             if self.options.clean_plate:
@@ -323,7 +395,16 @@ class TotalCaptureTake:
         return self._plates
 
     def samples(self) -> Iterator[Sample]:
-        """All frames in order, decoding one frame per camera and video at a time."""
+        """All frames in order, decoding one frame per camera and video at a time.
+
+        Yields:
+            One :class:`~synthcap.data.sample.Sample` per take frame (module notes: mattes
+            ``(V, H, W)`` float32 in [0, 1], joints ``(21, 3)`` world Z-up metres, IMU readings,
+            semantic channels when detections are given).
+
+        Raises:
+            InputFormatError: a video cannot be read or ends early.
+        """
         streams = {kind: [VideoStream(p, size) for p, size in zip(self._video_paths(kind), self.sizes)]
                    for kind in self._video_kinds()}  # fmt: skip
         flat = [s for group in streams.values() for s in group]
@@ -345,7 +426,18 @@ class TotalCaptureTake:
                 s.close()
 
     def sample(self, t: int) -> Sample:
-        """Frame ``t`` alone (seeks in every video; use :meth:`samples` to go through a take)."""
+        """Frame ``t`` alone (seeks in every video; use :meth:`samples` to go through a take).
+
+        Args:
+            t: 0-based take frame.
+
+        Returns:
+            The sample (as :meth:`samples` yields it).
+
+        Raises:
+            IndexError: ``t`` outside ``[0, num_frames)``.
+            InputFormatError: a video cannot be read.
+        """
         if not 0 <= t < self.num_frames:
             raise IndexError(f"take {self.info.name!r} has {self.num_frames} frames, asked for frame {t}")
         frame = self._video_frame(t)
@@ -375,8 +467,6 @@ class TotalCaptureTake:
     def _sample(self, t: int, video_frame: int | None, images: dict[str, np.ndarray], plates) -> Sample:
         semantic = None
         if self.detections is not None:
-            from synthcap.vision.semantic import semantic_channels_from_detections
-
             det = self.detections.at(video_frame, self.cameras, self.native)
             w, h = self.sizes[0]
             o = self.options
@@ -397,7 +487,18 @@ class TotalCaptureTake:
         return None if self._hull is None else self._hull.grid
 
     def pvh(self, sample: Sample) -> tuple[np.ndarray, np.ndarray]:
-        """PVH ``(1 + C, X, Y, Z)`` float32 (matte, then semantic channels) and its ``(3,)`` centre, world m."""
+        """The probabilistic visual hull of one sample.
+
+        Args:
+            sample: a sample of this take.
+
+        Returns:
+            ``(pvh, centre)``: ``(1 + C, X, Y, Z)`` float32 (matte, then semantic channels) on
+            :attr:`pvh_grid`, and the grid's ``(3,)`` centre, world Z-up metres.
+
+        Raises:
+            ConfigError: the take was read with ``pvh=False``.
+        """
         if self._hull is None:
             raise ConfigError(f"take {self.info.name!r} was read with pvh=False")
         return self._hull.of_sample(sample)
@@ -414,8 +515,16 @@ class TotalCaptureTake:
 
 def read_sequence(root: str | Path | TotalCaptureIndex, subject: str, sequence: str,
                   options: TotalCaptureOptions = TotalCaptureOptions()) -> TotalCaptureTake:
-    """Sequence ``sequence`` (``"walking2"``) of ``subject`` (``"S1"``) under ``root`` (a folder
-    in either layout, or its :func:`discover` index) as a :class:`TotalCaptureTake`.
+    """One sequence of the dataset as a :class:`TotalCaptureTake`.
+
+    Args:
+        root: a folder in either layout, or its :func:`discover` index.
+        subject: ``"S1"`` (any case).
+        sequence: ``"walking2"``.
+        options: what to make of it.
+
+    Returns:
+        The take; the small files are read now, the videos frame by frame later.
 
     Raises:
         InputFormatError: the sequence is not there, a file it needs is missing (all
