@@ -149,7 +149,7 @@ def _add_imu(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--preset", default="xsens", help="IMU error preset name or TOML file")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--tpose-seconds", type=float, default=1.5, help="T-pose prepended for calibration")
-    p.add_argument("--skip-frames", type=int, default=0, help="leading frames to drop (1 for CMU BVH)")
+    p.add_argument("--skip-frames", type=int, default=0, help="leading frames to drop after import (the CMU cgspeed BVH T-pose frame is already dropped by the reader)")
     p.set_defaults(func=_run_imu)
 
 

@@ -30,6 +30,7 @@ import numpy as np
 from synthcap.cameras.model import Camera, rotation_problem
 from synthcap.errors import CalibrationFormatError
 from synthcap.text_input import parse_floats, read_text
+from synthcap.text_output import write_text_atomic
 
 LINES_PER_CAMERA = 7
 MAX_CAMERAS = 256
@@ -197,4 +198,4 @@ def write_calibration(path: str | Path, cameras: Sequence[Camera]) -> None:
         ValueError: ``cameras`` is empty.
         OSError: the file cannot be written.
     """
-    Path(path).write_text(format_calibration(cameras))
+    write_text_atomic(path, format_calibration(cameras))

@@ -51,6 +51,7 @@ from synthcap.errors import CalibrationFormatError, SensorFormatError
 from synthcap.imu.readings import ImuCalibration, ImuReadings
 from synthcap.motion.joint_sets import IMU_NAMES
 from synthcap.text_input import parse_count, parse_floats, read_text
+from synthcap.text_output import write_text_atomic
 
 BASIC_VALUES = 7
 AUX_VALUES = 13
@@ -93,7 +94,7 @@ def write_sensors(path: str | Path, data: SensorFile) -> None:
     for k in range(values.shape[0]):
         lines.append(str(k + 1))
         lines.extend(f"{name}\t{_fmt(values[k, s])}" for s, name in enumerate(data.names))
-    Path(path).write_text("\n".join(lines) + "\n")
+    write_text_atomic(path, "\n".join(lines) + "\n")
 
 
 def _sensor_lines(path: Path) -> tuple[list[str], list[int]]:
@@ -265,7 +266,7 @@ def write_calibration(ref_path: str | Path, bone_path: str | Path, calib: ImuCal
     for path, quats in ((ref_path, calib.ref), (bone_path, calib.bone)):
         xyzw = rotations.wxyz_to_xyzw(rotations.multiply(to_file, quats))
         lines = [str(len(names))] + [f"{n} " + " ".join(f"{v:.9g}" for v in q) for n, q in zip(names, xyzw)]
-        Path(path).write_text("\n".join(lines) + "\n")
+        write_text_atomic(path, "\n".join(lines) + "\n")
 
 
 def read_calibration_file(path: str | Path, names: tuple[str, ...] = IMU_NAMES) -> np.ndarray:
