@@ -7,6 +7,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from synthcap.datasets.totalcapture.options import TotalCaptureOptions
+from synthcap.datasets.totalcapture.protocol import Protocol, parse_cameras
 from synthcap.errors import ConfigError
 
 
@@ -84,8 +86,7 @@ def _csv(text: str) -> tuple[str, ...]:
 
 
 def run_totalcapture(args: argparse.Namespace) -> int:
-    from synthcap.datasets.totalcapture.options import TotalCaptureOptions
-    from synthcap.datasets.totalcapture.protocol import Protocol, parse_cameras
+    # deferred: h5py, cv2 and mujoco are heavy (keeps the CLI parser light)
     from synthcap.eval.totalcapture_eval import TotalCaptureEvalConfig, evaluate_totalcapture
 
     if args.takes is not None or args.predictions or args.unseen_subjects:
@@ -109,13 +110,13 @@ def run_totalcapture(args: argparse.Namespace) -> int:
 
 
 def _triangulation(args: argparse.Namespace):
-    from synthcap.baselines.triangulation import TriangulationConfig
+    from synthcap.baselines.triangulation import TriangulationConfig  # deferred: cv2, mujoco are heavy
 
     return TriangulationConfig() if args.threshold is None else TriangulationConfig(threshold_fraction=args.threshold)
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
-    from synthcap.eval.evaluate import TRI_CPM, EvalConfig, evaluate_folder
+    from synthcap.eval.evaluate import TRI_CPM, EvalConfig, evaluate_folder  # deferred: h5py, cv2, mujoco are heavy
 
     if args.dataset == "totalcapture":
         return run_totalcapture(args)

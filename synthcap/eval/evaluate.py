@@ -33,7 +33,7 @@ import numpy as np
 from synthcap.baselines import tri_cpm
 from synthcap.baselines.tri_cpm import TriCpmConfig
 from synthcap.baselines.triangulation import TriangulationConfig
-from synthcap.data.hdf5_take import take_paths
+from synthcap.data.hdf5_take import open_take, take_paths
 from synthcap.data.sample import Take, joint_indices
 from synthcap.errors import InputFormatError
 from synthcap.eval.metrics import (
@@ -229,8 +229,6 @@ def evaluate_folder(folder: str | Path, out: str | Path, config: EvalConfig = Ev
     trust arrays); ``table.md`` also holds the MPJPE on trusted joint-frames and the coverage
     (``trusted_table.csv``, ``coverage.csv``).
     """
-    from synthcap.data.hdf5_take import open_take
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     evaluation = Evaluation(config.joint_set)

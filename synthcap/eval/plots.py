@@ -146,7 +146,7 @@ def plot_per_frame_errors(errors: Mapping[str, np.ndarray], path: str | Path, ti
 
     ``errors``: method -> ``(T,)`` mm (NaN frames are gaps). ``fps`` given: x axis in seconds.
     """
-    import matplotlib
+    import matplotlib  # deferred: matplotlib is heavy
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -18,6 +18,9 @@ import argparse
 from pathlib import Path
 from typing import Callable, Sequence
 
+from synthcap.errors import ConfigError
+from synthcap.eval.tri_cpm_lstm import TRI_CPM_LSTM, is_tri_cpm_lstm, load_tri_cpm_lstm, tri_cpm_lstm_trusted
+
 
 def predict_rows(takes, checkpoint: str | Path, rows: Sequence[str] | None = None,
                  progress: Callable[[str], None] | None = None, log: Callable[[str], None] = print) -> dict[str, dict]:
@@ -31,29 +34,22 @@ def predict_trusted_rows(takes, checkpoint: str | Path, rows: Sequence[str] | No
                          log: Callable[[str], None] = print) -> tuple[dict[str, dict], dict[str, dict]]:
     """:func:`predict_rows` and ``row -> take name -> (T, J)`` :class:`~synthcap.validity.JointTrust`
     (:mod:`synthcap.predict.trust`; Tri-CPM-LSTM: :func:`~synthcap.eval.tri_cpm_lstm.tri_cpm_lstm_trusted`)."""
+    # deferred: h5py and torch (the predict package) are heavy (keeps the CLI parser light)
     from synthcap.data.hdf5_take import open_take, take_paths
-    from synthcap.eval.tri_cpm_lstm import (
-        TRI_CPM_LSTM, is_tri_cpm_lstm, load_tri_cpm_lstm, tri_cpm_lstm_trusted,
-    )
+    from synthcap.eval.totalcapture_eval import imu_only_takes
     from synthcap.predict.cli_infer import select_rows
 
     paths = take_paths(takes)
-    from synthcap.eval.totalcapture_eval import imu_only_takes
-
     blind = imu_only_takes(paths)
     if is_tri_cpm_lstm(checkpoint) and blind:
-        from synthcap.errors import ConfigError
-
         raise ConfigError(f"--checkpoint {checkpoint}: Tri-CPM-LSTM needs video, which {', '.join(blind)} lack")
     if is_tri_cpm_lstm(checkpoint):
         if rows and list(rows) != [TRI_CPM_LSTM]:
-            from synthcap.errors import ConfigError
-
             raise ConfigError(f"--rows: a Tri-CPM-LSTM checkpoint gives only the row {TRI_CPM_LSTM!r}, asked {list(rows)}")
         model, chosen = load_tri_cpm_lstm(checkpoint), (TRI_CPM_LSTM,)
         predict = lambda take: tuple({TRI_CPM_LSTM: x} for x in tri_cpm_lstm_trusted(take, model))  # noqa: E731
     else:
-        from synthcap.predict.pipeline import PipelineCheckpoints, PosePipeline
+        from synthcap.predict.pipeline import PipelineCheckpoints, PosePipeline  # deferred: torch is heavy
 
         found = PipelineCheckpoints.from_checkpoint(checkpoint)
         pipeline = PosePipeline.load(found)
@@ -78,8 +74,7 @@ def predict_trusted_rows(takes, checkpoint: str | Path, rows: Sequence[str] | No
 
 def _imu_rows(chosen: tuple[str, ...], asked: bool, blind: list[str], log: Callable[[str], None]) -> tuple[str, ...]:
     """The rows of ``chosen`` that takes without cameras allow (the IMU rows)."""
-    from synthcap.errors import ConfigError
-    from synthcap.eval.totalcapture_eval import IMU_ROWS
+    from synthcap.eval.totalcapture_eval import IMU_ROWS  # deferred: h5py, cv2, mujoco are heavy
 
     vision = [r for r in chosen if r not in IMU_ROWS]
     kept = tuple(r for r in chosen if r in IMU_ROWS)
@@ -108,6 +103,7 @@ def add_predict_rows_parser(subparsers: argparse._SubParsersAction) -> argparse.
 
 
 def run_predict_rows(args: argparse.Namespace) -> int:
+    # deferred: torch is heavy (keeps the CLI parser light)
     from synthcap.predict.cli_infer import output_paths
     from synthcap.predict.pipeline import write_predictions
 

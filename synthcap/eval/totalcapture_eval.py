@@ -33,7 +33,11 @@ from typing import Callable
 
 import numpy as np
 
-from synthcap.baselines.triangulation import TriangulationConfig
+from synthcap.baselines.triangulation import TriangulationConfig, Triangulator, strongest_peaks
+from synthcap.cameras import read_calibration
+from synthcap.data.hdf5_take import open_take
+from synthcap.data.sample import joint_indices
+from synthcap.datasets.totalcapture.detections import load_detections
 from synthcap.datasets.totalcapture.options import TotalCaptureOptions
 from synthcap.datasets.totalcapture.protocol import UNSEEN_SUBJECTS, Protocol, import_split
 from synthcap.errors import ConfigError
@@ -85,7 +89,7 @@ def load_pipeline(checkpoint: str | Path, joint_set: str, rows: tuple[str, ...] 
     """The checkpoint's :class:`~synthcap.predict.pipeline.PosePipeline` and the rows to evaluate
     (``rows``, default all it gives); ConfigError, before any import, if it cannot give them in
     ``joint_set``."""
-    from synthcap.predict.pipeline import PosePipeline
+    from synthcap.predict.pipeline import PosePipeline  # deferred: torch is heavy
 
     pipeline = PosePipeline.load(checkpoint, device=device)
     chosen = tuple(rows) or tuple(pipeline.rows)
@@ -102,9 +106,7 @@ def predict_takes(pipeline, rows: tuple[str, ...], takes: list[Path], joint_set:
                   log: Callable[[str], None] = print) -> dict[str, Path]:
     """Predict every take with ``pipeline``; ``out/<row>.npz`` per row (one ``(T, J, 3)`` world
     metre array of ``joint_set`` per take name). Returns row -> predictions file."""
-    from synthcap.data.hdf5_take import open_take
-    from synthcap.data.sample import joint_indices
-    from synthcap.predict.pipeline import row_file_name, write_predictions
+    from synthcap.predict.pipeline import row_file_name, write_predictions  # deferred: torch is heavy
 
     select = joint_indices(joint_set) if pipeline.joint_set != joint_set else slice(None)
     per_row: dict[str, dict[str, np.ndarray]] = {r: {} for r in rows}
@@ -125,9 +127,6 @@ def imported_detections(take) -> list | None:
     None when it had none. Read again from the take's recorded source (``attrs["options"]
     ["detections"]``) at the video frames of its alignment, scaled to its cameras as the
     reader did for the semantic channel."""
-    from synthcap.cameras import read_calibration
-    from synthcap.datasets.totalcapture.detections import load_detections
-
     attrs = take.info.attrs
     source = (attrs.get("options") or {}).get("detections")
     if take.info.source != "totalcapture" or not source:
@@ -143,8 +142,6 @@ def imported_detections(take) -> list | None:
 def tri_cpm_real(take, joint_set: str, triangulation=None) -> np.ndarray | None:
     """``(T, J, 3)`` Tri-CPM joints (world m; NaN where not triangulated or not detected, e.g.
     tc16's Spine from OpenPose) from :func:`imported_detections`, or None without detections."""
-    from synthcap.baselines.triangulation import TriangulationConfig, Triangulator, strongest_peaks
-
     detections = imported_detections(take)
     if detections is None:
         return None
@@ -162,8 +159,7 @@ def tri_cpm_real(take, joint_set: str, triangulation=None) -> np.ndarray | None:
 def tri_cpm_file(takes: list[Path], joint_set: str, out: Path, triangulation=None) -> Path | None:
     """Tri-CPM of every take from its 2D detections, as a predictions file ``out/Tri-CPM.npz``;
     None when a take has no detections (then Tri-CPM is left out of the table)."""
-    from synthcap.data.hdf5_take import open_take
-    from synthcap.predict.pipeline import row_file_name, write_predictions
+    from synthcap.predict.pipeline import row_file_name, write_predictions  # deferred: torch is heavy
 
     per_take = {}
     for path in takes:
@@ -179,8 +175,6 @@ def evaluate_totalcapture(config: TotalCaptureEvalConfig, out: str | Path,
                           log: Callable[[str], None] = print) -> Evaluation:
     """Import, predict, evaluate and write the tables under ``out`` (see the module docstring):
     everything :func:`~synthcap.eval.evaluate.evaluate_folder` writes, plus ``notes.txt``."""
-    from synthcap.data.hdf5_take import open_take
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     protocol = config.protocol
@@ -218,8 +212,6 @@ def evaluate_totalcapture(config: TotalCaptureEvalConfig, out: str | Path,
 
 def imu_only_takes(takes: list[Path]) -> list[str]:
     """Names of the take files without cameras (IMU-only sequences)."""
-    from synthcap.data.hdf5_take import open_take
-
     names = []
     for path in takes:
         with open_take(path) as take:
@@ -242,7 +234,7 @@ def _rows_the_data_allow(pipeline, rows: tuple[str, ...], imu_only: list[str], c
     if dropped:
         notes.append(f"{', '.join(dropped)}: left out: {', '.join(imu_only)} have no video (IMU and Vicon files "
                      "only), so only the IMU rows are evaluated")
-        from synthcap.predict.pipeline import PosePipeline
+        from synthcap.predict.pipeline import PosePipeline  # deferred: torch is heavy
 
         pipeline = PosePipeline.load(config.checkpoint, device=config.device, rows=kept)
     return pipeline, kept

@@ -26,7 +26,7 @@ from synthcap.validity import JointTrust, over_lookback
 def lookback_outputs(model, features, batch: int = 256):
     """``model`` (a :class:`~synthcap.models.temporal.JointLSTM`) over the look-back window
     ending at every frame of ``features`` ``(T, D)`` -> ``(T, J, 3)`` (shorter windows at the start)."""
-    import torch
+    import torch  # deferred: torch is heavy (predict-rows' parser imports this module)
 
     f, t_all = model.config.lookback, len(features)
     with torch.no_grad():
@@ -40,7 +40,7 @@ TRI_CPM_LSTM = "Tri-CPM-LSTM"
 
 
 def _meta(checkpoint: str | Path) -> dict:
-    import torch
+    import torch  # deferred: torch is heavy (predict-rows' parser imports this module)
 
     if not Path(checkpoint).is_file():
         raise InputFormatError("no checkpoint here", checkpoint)
@@ -75,7 +75,7 @@ def tri_cpm_lstm_trusted(take, model) -> tuple[np.ndarray, JointTrust]:
     Tri-CPM triangulated it and the root in every frame of the look-back window. The Tri-CPM
     input is re-simulated with the detector the model was trained on (``[data]
     tri_cpm_detector``; the take's own when that was empty)."""
-    import torch
+    import torch  # deferred: torch is heavy (predict-rows' parser imports this module)
 
     from synthcap.baselines.tri_cpm import TriCpmConfig, tri_cpm_predictions, tri_cpm_stream
 

@@ -11,7 +11,20 @@ evaluate --predictions NAME=FILE`` reads): with one row, ``--out`` itself; with 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
 from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from synthcap.data.hdf5_take import open_take, take_paths
+from synthcap.errors import ConfigError
+from synthcap.predict.pipeline import ROWS, PipelineCheckpoints, PosePipeline, row_file_name, write_predictions
+from synthcap.predict.speed import NET_PARTS, check_speed_options, speed_up
+from synthcap.predict.vision_process import VisionProcess, parts_left_here
+from synthcap.validity import concatenate
 
 SOLVE_METHODS = ("full", "orientation")  # synthcap.solve.take_solve.METHODS (not imported: keeps --help light)
 
@@ -55,19 +68,6 @@ def add_infer_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
 
 
 def run_infer(args: argparse.Namespace) -> int:
-    import contextlib
-    import dataclasses
-
-    import torch
-    from tqdm import tqdm
-
-    from synthcap.data.hdf5_take import open_take, take_paths
-    from synthcap.errors import ConfigError
-    from synthcap.predict.pipeline import PipelineCheckpoints, PosePipeline, write_predictions
-    from synthcap.predict.speed import NET_PARTS, check_speed_options, speed_up
-    from synthcap.predict.vision_process import VisionProcess, parts_left_here
-    from synthcap.validity import concatenate
-
     if args.imu_in_worker and not args.vision_process:
         raise ConfigError("--imu-in-worker goes with --vision-process")
     paths = take_paths(args.takes)
@@ -115,17 +115,12 @@ def run_infer(args: argparse.Namespace) -> int:
 
 
 def _stack(frames: list[dict], row: str):
-    import numpy as np
-
     return np.stack([f[row] for f in frames])
 
 
 def select_rows(available: tuple[str, ...], wanted: list[str] | None) -> tuple[str, ...]:
     """The rows asked for (names or file slugs, any case), in pipeline order; ConfigError for
     one the checkpoints cannot give."""
-    from synthcap.errors import ConfigError
-    from synthcap.predict.pipeline import ROWS, row_file_name
-
     if not wanted:
         return available
     keys = {k: r for r in ROWS for k in (r.lower(), row_file_name(r))}
@@ -142,8 +137,6 @@ def select_rows(available: tuple[str, ...], wanted: list[str] | None) -> tuple[s
 
 def output_paths(out: Path, rows: tuple[str, ...]) -> dict[str, Path]:
     """``--out`` for a single row, else ``<stem>_<row slug>.npz`` beside it."""
-    from synthcap.predict.pipeline import row_file_name
-
     if len(rows) == 1:
         return {rows[0]: out}
     return {row: out.with_name(f"{out.stem}_{row_file_name(row)}.npz") for row in rows}

@@ -44,6 +44,7 @@ import dataclasses
 import json
 import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -51,8 +52,9 @@ from typing import Callable, Iterator
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
-from synthcap.data.hdf5_take import stored_grid
+from synthcap.data.hdf5_take import camera_to_dict, stored_grid
 from synthcap.data.sample import Sample, Take, TakeInfo, select_joints
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.models.pvh_net import check_grid, trained_grid
@@ -459,8 +461,6 @@ class PosePipeline:
 
     def hull_for(self, info: TakeInfo) -> FrameHull:
         """The (cached) hull of a take's camera set, on the convnet's :attr:`grid`."""
-        from synthcap.data.hdf5_take import camera_to_dict
-
         key = json.dumps([camera_to_dict(c) for c in info.cameras], default=lambda o: np.asarray(o).tolist())
         if key not in self._hulls:
             self._hulls[key] = FrameHull(info.cameras, grid_of_record(self.grid), self.device)
@@ -608,8 +608,6 @@ class PosePipeline:
 
     def _executor(self):
         if self._pool is None:
-            from concurrent.futures import ThreadPoolExecutor
-
             self._pool = ThreadPoolExecutor(1, thread_name_prefix="synthcap-imu")
         return self._pool
 
@@ -670,8 +668,6 @@ class PosePipeline:
             return None, np.zeros((t_all, 3)), None
         frames = range(0, t_all, CHUNK)
         if progress:
-            from tqdm import tqdm
-
             frames = tqdm(frames, desc=f"{take.info.name}: PVH", unit="chunk")
         joints, roots, support = [], [], []
         for start in frames:

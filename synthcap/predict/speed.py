@@ -54,8 +54,11 @@ from typing import Collection, Sequence
 
 import torch
 from torch import nn
+from torch.ao.quantization import per_channel_dynamic_qconfig, quantize_dynamic
 
 from synthcap.errors import ConfigError
+from synthcap.host import cpu_features
+from synthcap.predict.pipeline import float_cells
 
 SPEED_OPTIONS = ("channels_last_3d", "mkldnn", "jit_freeze", "optimize_for_inference")
 LOSSY_OPTIONS = ("lstm_int8", "convnet_bf16")
@@ -90,7 +93,7 @@ class _Mkldnn(nn.Module):
 
     def __init__(self, net: nn.Module):
         super().__init__()
-        from torch.utils import mkldnn
+        from torch.utils import mkldnn  # deferred: not loaded by import torch; only for the mkldnn option
 
         self.features = mkldnn.to_mkldnn(copy.deepcopy(net.features))
         self.head, self.joints = net.head, net.config.joints
@@ -107,10 +110,6 @@ class _Int8Cells(nn.Module):
 
     def __init__(self, lstm: nn.Module):
         super().__init__()
-        from torch.ao.quantization import per_channel_dynamic_qconfig, quantize_dynamic
-
-        from synthcap.predict.pipeline import float_cells
-
         self.net, self.config = lstm, lstm.config
         self.cells = []
         for (input_term, hidden_term, bias) in float_cells(lstm.lstm):
@@ -175,8 +174,6 @@ def check_speed_options(nets, options: Sequence[str], parts: Collection[str] = N
     if not refuse_slow:
         return
     if features is None:
-        from synthcap.host import cpu_features
-
         features = cpu_features()
     features = frozenset(features)
     convnet = _device(nets.pvh_net) if "pvh_net" in parts else None

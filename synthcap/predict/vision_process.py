@@ -30,7 +30,8 @@ import torch
 
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.models import JointLSTM, PVHNet
-from synthcap.predict.speed import NET_PARTS, check_speed_options
+from synthcap.predict.pipeline import PVH, PVH_LSTM, ImuBranch, LookbackStream, PipelineNets
+from synthcap.predict.speed import NET_PARTS, check_speed_options, speed_up
 
 # Seconds between liveness checks while waiting for the worker.
 POLL_S = 1.0
@@ -72,9 +73,6 @@ def _serve(conn, recipes: dict, meta: dict, speed: tuple[str, ...], threads: int
     ``("reset", solve_args)`` starts a new take; ``("stop",)`` ends."""
     try:
         torch.set_num_threads(threads)
-        from synthcap.predict.pipeline import PVH, PVH_LSTM, ImuBranch, LookbackStream, PipelineNets
-        from synthcap.predict.speed import speed_up
-
         nets = PipelineNets(**{k: _built(r) for k, r in recipes.items()}, **meta)
         nets = speed_up(nets, speed) if speed else nets
 

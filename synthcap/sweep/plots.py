@@ -24,7 +24,7 @@ SMOOTH_S = 0.25  # the time plot's moving mean (s): per-frame errors of detectio
 
 
 def _pyplot():
-    import matplotlib
+    import matplotlib  # deferred: matplotlib is heavy
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
