@@ -9,8 +9,10 @@ from __future__ import annotations
 import dataclasses
 import json
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
+from synthcap.assets import read_config_file
 from synthcap.errors import ConfigError
 from synthcap.typed_config import from_table, to_table
 
@@ -249,8 +251,6 @@ class StageConfig:
 
 def stage_config_from_dict(table: dict[str, Any], where: str = "config", root: str = ".") -> StageConfig:
     """A StageConfig from a parsed TOML table; relative paths are taken relative to ``root``."""
-    from pathlib import Path
-
     top = {"stage", "size", "out_dir", "seed", "augment"}
     known = top | {"data", "optim", "model", "inputs", "log"}
     unknown = sorted(set(table) - known)
@@ -302,6 +302,4 @@ def stored_table(config: dict[str, Any]) -> dict[str, Any]:
 def load_stage_config(path: str, root: str | None = None) -> StageConfig:
     """Read a stage config file (TOML or YAML); relative paths inside it are relative to ``root`` (default: the
     current working directory, as for ``synthcap generate``)."""
-    from synthcap.assets import read_config_file
-
     return stage_config_from_dict(read_config_file(path, "training stage config"), str(path), root or ".")

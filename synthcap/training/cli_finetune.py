@@ -6,6 +6,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import torch
+
+from synthcap.datasets.totalcapture.options import TotalCaptureOptions
+from synthcap.datasets.totalcapture.protocol import Protocol, import_split, parse_cameras
+from synthcap.errors import ConfigError
+from synthcap.training.finetune import FinetuneConfig, run_finetune
+
 
 def add_finetune_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add the ``finetune`` subcommand (sets ``func``)."""
@@ -52,15 +59,10 @@ def _csv(text: str) -> tuple[str, ...]:
 
 def training_takes(args: argparse.Namespace) -> list[str]:
     """The take files to train on: ``--takes``, or the train split of ``--root`` imported."""
-    from synthcap.errors import ConfigError
-
     if bool(args.takes) == (args.root is not None):
         raise ConfigError("finetune: give either --root (the TotalCapture dataset) or --takes (imported take files)")
     if args.takes:
         return [str(t) for t in args.takes]
-    from synthcap.datasets.totalcapture.options import TotalCaptureOptions
-    from synthcap.datasets.totalcapture.protocol import Protocol, import_split, parse_cameras
-
     protocol = Protocol(split="train", subjects=_csv(args.subjects), cameras=parse_cameras(args.cameras),
                         frame_step=args.frame_step)
     options = TotalCaptureOptions(matte=args.matte, detections=args.detections, pvh=not args.no_pvh)
@@ -69,10 +71,6 @@ def training_takes(args: argparse.Namespace) -> list[str]:
 
 
 def run_finetune_command(args: argparse.Namespace) -> int:
-    import torch
-
-    from synthcap.training.finetune import FinetuneConfig, run_finetune
-
     torch.set_flush_denormal(True)  # as synthcap train: sparse PVH products give subnormals
     config = FinetuneConfig(
         pretrained=str(args.checkpoint), train=tuple(training_takes(args)), out_dir=str(args.out),

@@ -7,6 +7,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
+import torch
+
+from synthcap.models.config import load_stage_config
+from synthcap.training.provenance import changes_since, stored_config, upstream_digests
+from synthcap.training.stages import run_stage, stage_inputs
+from synthcap.training.trainer import checkpoint_path
+
 
 
 def add_train_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -35,11 +42,6 @@ def add_train_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
 
 
 def run_train(args: argparse.Namespace) -> int:
-    from synthcap.models.config import load_stage_config
-    from synthcap.training.stages import run_stage
-
-    import torch
-
     # Sparse PVH products give subnormal activations, which slow CPU kernels (~15 % here).
     torch.set_flush_denormal(True)
     config = load_stage_config(args.config, args.root)
@@ -57,12 +59,6 @@ def stage_done(config) -> bool:
     """True when the stage's ``last.pt`` is of the same config (``optim.steps`` included), was
     trained on the upstream checkpoints ``[inputs]`` holds now, and is at its final step
     (:func:`synthcap.training.provenance.changes_since`)."""
-    import torch
-
-    from synthcap.training.provenance import changes_since, stored_config, upstream_digests
-    from synthcap.training.stages import stage_inputs
-    from synthcap.training.trainer import checkpoint_path
-
     path = checkpoint_path(config.out_dir)
     if not path.is_file():
         return False

@@ -41,9 +41,14 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 from torch import nn
+
+from synthcap.data.hdf5_take import open_take, take_paths
 from synthcap.datasets.totalcapture.protocol import TEST
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.models.config import StageConfig, stage_config_from_dict, stored_table, to_table
+from synthcap.models.pvh_net import check_grid, trained_grid
+from synthcap.solve.solved_files import write_solved_dir
+from synthcap.solve.take_solve import TakeSolveConfig
 from synthcap.training.provenance import state_digest
 from synthcap.training.stages import build_task, fraction_task
 from synthcap.training.trainer import Task, Trainer, fit_and_finish, placement
@@ -132,8 +137,7 @@ def finetune_stage_config(state: dict[str, Any], config: FinetuneConfig, train_s
 def split_source(takes: Sequence[str | Path], folder: Path) -> str:
     """A take source for ``data.train`` holding exactly ``takes``: ``folder/index.json``
     (the index ``synthcap generate`` writes) with their absolute paths, written atomically."""
-    from synthcap.synth.generate import INDEX_FILE
-    from synthcap.data.hdf5_take import take_paths
+    from synthcap.synth.generate import INDEX_FILE  # deferred: mujoco is heavy (the simulator loads it)
 
     paths = [p.resolve() for source in takes for p in take_paths(source)]
     check_not_test(paths)
@@ -150,8 +154,6 @@ def finetune_provenance(config: FinetuneConfig, state: dict[str, Any], source: s
     (a rerun into the same folder resumes only if these are the same): the pretrained weights
     (or none), the train takes (resolved paths and sizes: a re-import with other options
     changes them) and the share of their frames."""
-    from synthcap.data.hdf5_take import take_paths
-
     takes = hashlib.sha256()
     for path in sorted(take_paths(source)):
         takes.update(f"{path.resolve()}:{path.stat().st_size};".encode())
@@ -163,8 +165,6 @@ def finetune_provenance(config: FinetuneConfig, state: dict[str, Any], source: s
 def check_not_test(paths: Sequence[Path]) -> None:
     """ConfigError when a TotalCapture take of the test split (walking2, freestyle3, acting3 of any
     subject) is among the training takes: the protocol never trains on them."""
-    from synthcap.data.hdf5_take import open_take
-
     for path in paths:
         with open_take(path) as take:
             info = take.info
@@ -176,8 +176,6 @@ def check_not_test(paths: Sequence[Path]) -> None:
 def pretrained_solve_config(state: dict[str, Any], where: str):
     """The :class:`~synthcap.solve.take_solve.TakeSolveConfig` the pretrained stage's solved
     files were written with (their stored ``config``); the default one when none is readable."""
-    from synthcap.solve.take_solve import TakeSolveConfig
-
     folder = Path(state["config"]["data"].get("solved_dir", ""))
     for path in sorted(folder.glob("*.npz")) if folder.is_dir() else []:
         try:
@@ -199,8 +197,6 @@ def solved_folder(state: dict[str, Any], config: FinetuneConfig, source: str) ->
     ("" for other stages): ``config.solved_dir``, or ``<out_dir>/solved`` written now."""
     if state["config"]["data"].get("imu_input") != "solved" or config.solved_dir:
         return config.solved_dir
-    from synthcap.solve.solved_files import write_solved_dir
-
     out = Path(config.out_dir) / "solved"
     write_solved_dir(source, out, pretrained_solve_config(state, str(config.pretrained)),
                      progress=lambda name: print(f"solving the IMUs of {name}", flush=True))
@@ -222,8 +218,6 @@ def reinitialise(model: nn.Module, seed: int) -> None:
 
 def load_pretrained(task: Task, state: dict[str, Any], path: str) -> None:
     """The pretrained checkpoint's weights into the task's network (same architecture required)."""
-    from synthcap.models.pvh_net import check_grid, trained_grid
-
     if {task.model_meta["kind"], state["model_meta"].get("kind")} <= {"pvh_net", "fused"}:  # first: the data's grid
         check_grid(trained_grid(state["model_meta"]), trained_grid(task.model_meta), path, "the fine-tuning takes")
 
@@ -266,8 +260,6 @@ def run_finetune(config: FinetuneConfig, device: str = "auto", resume: bool = Tr
 
 def write_record(out: Path, config: FinetuneConfig, stage_config: StageConfig, keep: np.ndarray, total: int) -> Path:
     """``finetune.json``: pretrained checkpoint, mode, training takes and the item selection."""
-    from synthcap.data.hdf5_take import take_paths
-
     record = {"pretrained": str(Path(config.pretrained).resolve()), "stage": stage_config.stage,
               "mode": "from_scratch" if config.from_scratch else "pretrained",
               "train_takes": [str(p) for p in take_paths(stage_config.data.train)],

@@ -21,7 +21,10 @@ from typing import Callable
 
 import numpy as np
 import torch
+from torch.utils.data import Subset
 
+from synthcap.data.hdf5_take import open_take, take_paths
+from synthcap.datasets.totalcapture.protocol import select_fraction
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.models.checkpoint import build_model, frozen_model, stage_checkpoint
 from synthcap.models.augment import random_vertical_rotation, rotate_joints, vertical_rotations
@@ -95,8 +98,8 @@ def tri_cpm_features(source, joint_set: str, detector: str = "") -> list[np.ndar
     """The Tri-CPM-LSTM input of every take of ``source``: root-relative Tri-CPM joints
     ``(T_k, 3J)`` (:func:`synthcap.baselines.tri_cpm.tri_cpm_stream`) of detections re-simulated
     with ``detector`` ("": each take's own), in the Dataset's take order."""
+    # deferred: mujoco is heavy (the baselines load it; training does not otherwise)
     from synthcap.baselines.tri_cpm import TriCpmConfig, tri_cpm_predictions, tri_cpm_stream
-    from synthcap.data.hdf5_take import open_take, take_paths
 
     out = []
     for path in take_paths(source):
@@ -261,10 +264,6 @@ def stage_inputs(config: StageConfig) -> list[tuple[str, str]]:
 def fraction_task(task: Task, fraction: float, seed: int) -> tuple[Task, np.ndarray]:
     """The task trained on :func:`~synthcap.datasets.totalcapture.protocol.select_fraction` of its
     items (all of them at ``fraction`` 1); returns it and the kept item indices."""
-    from torch.utils.data import Subset
-
-    from synthcap.datasets.totalcapture.protocol import select_fraction
-
     keep = select_fraction(len(task.train), fraction, seed)
     if fraction >= 1.0:
         return task, keep

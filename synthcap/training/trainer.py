@@ -29,6 +29,7 @@ import torch
 import torch.distributed as dist
 from torch import nn
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
+from tqdm import tqdm
 
 from synthcap.errors import ConfigError
 from synthcap.models.config import OptimConfig, StageConfig
@@ -334,13 +335,11 @@ class Trainer:
     def _writer(self):
         if not self.where.main:
             return None
-        from torch.utils.tensorboard import SummaryWriter
+        from torch.utils.tensorboard import SummaryWriter  # deferred: tensorboard takes 1.5 s to import
 
         return SummaryWriter(log_dir=str(self.out_dir / "tb"))
 
     def _bar(self, total: int):
         if not (self.where.main and self.config.log.progress):
             return None
-        from tqdm import tqdm
-
         return tqdm(total=total, initial=self.step, desc=self.config.stage, unit="step")
