@@ -215,7 +215,7 @@ def _vision_key(key: str, wrap: Callable[[Any], Any]) -> Callable[[dict, Any, Pa
 
 def _vision_identity(key: str, unwrap: Callable[[Any], Any]) -> Callable[[dict, list[dict]], Any]:
     def identity(test: dict, stages: list[dict]) -> Any:
-        from synthcap.synth.generate_config import VisionConfig
+        from synthcap.synth.generate_config import VisionConfig  # deferred: mujoco, cv2 are heavy
 
         value = test.get("vision", {}).get(key, getattr(VisionConfig(), key))
         return unwrap(value)
@@ -236,7 +236,7 @@ def _single(value: Any) -> Any:
 
 
 def _detector_miss(table: dict, value: float, presets: Path) -> dict:
-    from synthcap.vision.detector2d import detector_preset
+    from synthcap.vision.detector2d import detector_preset  # deferred: mujoco, cv2 are heavy
 
     vision = table.setdefault("vision", {})
     base = vision.get("detector", "openpose_like")
@@ -252,7 +252,7 @@ def _detector_miss(table: dict, value: float, presets: Path) -> dict:
 
 
 def _detector_miss_identity(test: dict, stages: list[dict]) -> float:
-    from synthcap.vision.detector2d import detector_preset
+    from synthcap.vision.detector2d import detector_preset  # deferred: mujoco, cv2 are heavy
 
     return detector_preset(test.get("vision", {}).get("detector", "openpose_like")).miss_visible
 
@@ -274,7 +274,7 @@ def _rig_cameras(name: str) -> list[dict]:
 
 
 def _cameras_data(table: dict, value: Any, presets: Path) -> dict:
-    from synthcap.synth.synthesis import RANDOM_RIG
+    from synthcap.synth.synthesis import RANDOM_RIG  # deferred: mujoco is heavy
 
     cams = table.setdefault("cameras", {})
     rigs = []
@@ -311,7 +311,7 @@ def _voxels(table: dict, value: int, presets: Path) -> dict:
 
 
 def _voxels_identity(test: dict, stages: list[dict]) -> int:
-    from synthcap.synth.generate_config import OutputConfig
+    from synthcap.synth.generate_config import OutputConfig  # deferred: mujoco, cv2 are heavy
 
     return test.get("output", {}).get("pvh_resolution", OutputConfig().pvh_resolution)
 
@@ -329,7 +329,7 @@ def _stage_key(table_name: str, key: str) -> Callable[[dict, Any], dict]:
 
 
 def _lookback_identity(test: dict, stages: list[dict]) -> int | None:
-    from synthcap.models.config import model_preset
+    from synthcap.models.config import model_preset  # deferred: torch is heavy (the models package)
 
     values = {s.get("model", {}).get("temporal", {}).get("lookback", model_preset(s.get("size", "small"), "temporal").lookback)
               for s in stages if s.get("stage") in TEMPORAL_STAGES}

@@ -19,6 +19,7 @@ on every run: a killed sweep resumes the cells without a ``result.json``.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import itertools
 import json
@@ -102,8 +103,6 @@ def base_stage_tables(spec: SweepSpec) -> list[dict]:
 
 def _apply(spec: SweepSpec, table: dict, values: tuple[Any, ...], role: str, presets: Path) -> dict:
     """``table`` with the axis values that change this role's takes applied."""
-    import copy
-
     table = copy.deepcopy(table)
     for axis_spec, value in zip(spec.axes, values):
         applies = role == "test" or axis_spec.changes_training_data
@@ -124,6 +123,7 @@ def _job(out: Path, role: str, table: dict, base_folder: str = "") -> DataJob:
 def base_takes_complete(table: dict, folder: str, source: str) -> bool:
     """True when ``folder`` holds every take the generate ``table`` plans, complete and made
     from the same take spec (what ``synthcap generate`` would keep)."""
+    # deferred: mujoco, cv2 (the simulator) and h5py are heavy (keeps the CLI parser light)
     from synthcap.synth.generate_config import config_from_dict, plan_takes
     from synthcap.data.hdf5_take import is_complete, take_spec_of
 

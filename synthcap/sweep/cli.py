@@ -12,6 +12,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from synthcap.sweep.cells import data_jobs, plan
+from synthcap.sweep.engine import Engine
+from synthcap.sweep.run import run_sweep
+from synthcap.sweep.spec import load_spec
+
 
 def add_engine_arguments(p: argparse.ArgumentParser) -> None:
     """``--ray``, ``--processes``, ``--cpus``: shared by ``sweep`` and ``generate --ray``."""
@@ -25,8 +30,6 @@ def add_engine_arguments(p: argparse.ArgumentParser) -> None:
 
 def engine_from_args(args: argparse.Namespace):
     """The :class:`~synthcap.sweep.engine.Engine` the options ask for."""
-    from synthcap.sweep.engine import Engine
-
     return Engine(address=args.ray, processes=args.processes, num_cpus=args.cpus)
 
 
@@ -52,10 +55,6 @@ def add_sweep_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
 
 
 def run_sweep_command(args: argparse.Namespace) -> int:
-    from synthcap.sweep.cells import data_jobs, plan
-    from synthcap.sweep.run import run_sweep
-    from synthcap.sweep.spec import load_spec
-
     spec = load_spec(args.spec)
     engine = engine_from_args(args)
     if args.dry_run:

@@ -18,11 +18,14 @@ once the jobs it waits for are done. Either way results come back in completion 
 from __future__ import annotations
 
 import ctypes
+import multiprocessing as mp
 import os
 import signal
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator
+
+from tqdm import tqdm
 
 from synthcap.errors import ConfigError, SynthcapError
 
@@ -82,7 +85,7 @@ class Engine:
     def cpus(self) -> int:
         """CPUs of the local instance or pool (a cluster's: its total)."""
         if self.uses_ray:
-            import ray
+            import ray  # deferred: ray is heavy
 
             return int(ray.cluster_resources().get("CPU", 1))
         return self.num_cpus or len(os.sched_getaffinity(0))
@@ -93,11 +96,9 @@ class Engine:
         if self.processes:
             if self.address is not None:
                 raise ConfigError("--processes runs on this machine: it takes no --ray address")
-            import multiprocessing as mp
-
             self._pool = ProcessPoolExecutor(self.cpus, mp_context=mp.get_context("spawn"), initializer=_process_init)
             return self
-        import ray  # lazily: see the module doc
+        import ray  # deferred: ray is heavy (see the module doc)
 
         if not ray.is_initialized():
             env = {"env_vars": {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}}
@@ -116,7 +117,7 @@ class Engine:
             self._pool.shutdown(wait=exc[0] is None, cancel_futures=True)
             self._pool = None
         if self._started:
-            import ray
+            import ray  # deferred: ray is heavy
 
             ray.shutdown()
             self._started = False
@@ -127,7 +128,7 @@ class Engine:
         ``fn`` must be importable (a module-level function) and its arguments picklable."""
         job = Job(name, fn, args, cpus, gpus, tuple(after))
         if self.uses_ray:
-            import ray
+            import ray  # deferred: ray is heavy
 
             remote = ray.remote(_call).options(num_cpus=cpus, num_gpus=gpus, name=name, max_retries=0)
             job.handle = remote.remote(fn, args, *(j.handle for j in after))
@@ -149,7 +150,7 @@ class Engine:
 
     def _next(self, pending: list[Job]) -> Iterator[tuple[Job, Any]]:
         if self.uses_ray:
-            import ray
+            import ray  # deferred: ray is heavy
 
             ready, _ = ray.wait([j.handle for j in pending], num_returns=1)
             job = next(j for j in pending if j.handle == ready[0])
@@ -181,7 +182,7 @@ class Engine:
             if job.handle is None:
                 continue
             if self.uses_ray:
-                import ray
+                import ray  # deferred: ray is heavy
 
                 ray.cancel(job.handle, force=True)
             elif isinstance(job.handle, Future):
@@ -191,7 +192,7 @@ class Engine:
 def ray_bar_class():
     """Ray's tqdm (drawn by the driver of the Ray worker that makes it), announced when made:
     Ray leaves on screen a bar whose first message is its close (one that never moved)."""
-    from ray.experimental.tqdm_ray import tqdm
+    from ray.experimental.tqdm_ray import tqdm  # deferred: ray is heavy
 
     class AnnouncedBar(tqdm):
         def __init__(self, *args, **kwargs):
@@ -203,8 +204,6 @@ def ray_bar_class():
 
 def progress_bar(total: int, desc: str, ray_bars: bool, enabled: bool = True, position: int | None = None):
     """A tqdm bar (Ray's when ``ray_bars``: :func:`ray_bar_class`), or a disabled one."""
-    from tqdm import tqdm
-
     if not enabled:
         return tqdm(total=total, desc=desc, disable=True)
     if ray_bars:

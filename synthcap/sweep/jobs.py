@@ -20,10 +20,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from synthcap.assets import read_config_file
 from synthcap.errors import ConfigError, SynthcapError
-from synthcap.sweep.cells import Cell, DataJob, base_stage_tables
+from synthcap.eval.predict_rows import predict_rows
+from synthcap.sweep.cells import Cell, DataJob, base_stage_tables, base_takes_complete
 from synthcap.sweep.engine import progress_bar, ray_bar_class
+from synthcap.sweep.results import summarise, write_result
 from synthcap.sweep.spec import TRI_CPM, SweepSpec
+from synthcap.sweep.stages import (
+    CellTraining, data_folders, stage_edits, stage_name, train_base, train_stages, under_root,
+)
+from synthcap.sweep.toml_write import write_toml
 
 
 @dataclass(frozen=True)
@@ -38,7 +45,7 @@ class JobOptions:
 
 
 def _threads(cpus: int) -> None:
-    import torch
+    import torch  # deferred: torch is heavy (the sweep parser imports this module)
 
     torch.set_num_threads(max(1, cpus))
     torch.set_flush_denormal(True)  # sparse PVH products give subnormals (synthcap train does the same)
@@ -46,9 +53,9 @@ def _threads(cpus: int) -> None:
 
 def make_takes(job: DataJob, options: JobOptions) -> dict[str, Any]:
     """Generate the takes of a data job into its folder; returns what was made."""
+    # deferred: mujoco and cv2 (the simulator) are heavy
     from synthcap.synth.generate import generate
     from synthcap.synth.generate_config import load_config
-    from synthcap.sweep.toml_write import write_toml
 
     start = time.perf_counter()
     path = write_toml(job.config_path, job.table, f"generate config of sweep data job {job.key}\n"
@@ -69,8 +76,7 @@ def base_checkpoint(spec: SweepSpec) -> str:
     """The checkpoint whose chain gives the rows: ``base.checkpoint``, else the recipe's last stage's."""
     if spec.base.checkpoint:
         return spec.base.checkpoint
-    from synthcap.sweep.stages import under_root
-    from synthcap.training.trainer import checkpoint_path
+    from synthcap.training.trainer import checkpoint_path  # deferred: torch is heavy
 
     return str(checkpoint_path(under_root(base_stage_tables(spec)[-1]["out_dir"], spec.base.root)))
 
@@ -78,11 +84,9 @@ def base_checkpoint(spec: SweepSpec) -> str:
 def prepare_base(spec: SweepSpec, options: JobOptions) -> dict[str, str]:
     """Make what the base lacks: its training / validation takes (from ``base.train`` /
     ``base.val`` into the folders the recipe reads) and its recipe stages; returns stage -> checkpoint."""
-    from synthcap.assets import read_config_file
+    # deferred: mujoco and cv2 (the simulator) are heavy
     from synthcap.synth.generate import generate
     from synthcap.synth.generate_config import config_from_dict
-    from synthcap.sweep.cells import base_takes_complete
-    from synthcap.sweep.stages import data_folders, train_base
 
     _threads(options.cpus)
     tables = base_stage_tables(spec)
@@ -109,8 +113,6 @@ def prepare_base(spec: SweepSpec, options: JobOptions) -> dict[str, str]:
 def _cell_training(spec: SweepSpec, cell: Cell, options: JobOptions):
     """The :class:`~synthcap.sweep.stages.CellTraining` of a cell (solving its regenerated
     training takes' IMUs when a stage reads solved joints)."""
-    from synthcap.sweep.stages import CellTraining, stage_edits
-
     streams = frozenset().union(*(a.axis.streams for a in spec.axes if a.changes_training_data))
     solved = ""
     tables = base_stage_tables(spec)
@@ -123,9 +125,9 @@ def _cell_training(spec: SweepSpec, cell: Cell, options: JobOptions):
 def _solve(spec: SweepSpec, cell: Cell, tables: list[dict]) -> str:
     """Solve the IMUs of the cell's training and validation takes as the base IMU-LSTM's
     solved files were (their stored solve config); returns the folder."""
+    # deferred: torch is heavy
     from synthcap.predict.pipeline import PipelineCheckpoints
     from synthcap.solve.solved_files import write_solved_dir
-    from synthcap.sweep.stages import under_root
     from synthcap.training.trainer import checkpoint_path
 
     lstm = next(t for t in tables if t.get("stage") == "lstm_imu" and t.get("data", {}).get("imu_input") == "solved")
@@ -140,13 +142,11 @@ def _solve(spec: SweepSpec, cell: Cell, tables: list[dict]) -> str:
 def run_cell(spec: SweepSpec, cell: Cell, options: JobOptions) -> dict[str, Any]:
     """Train what the cell changes, predict the rows over its test takes, evaluate them and
     write ``result.json``; returns the result."""
+    # deferred: h5py, torch, cv2 and mujoco are heavy
     from synthcap.data.hdf5_take import open_take, take_paths
     from synthcap.eval.evaluate import EvalConfig, evaluate_folder
-    from synthcap.eval.predict_rows import predict_rows
     from synthcap.predict.cli_infer import output_paths
     from synthcap.predict.pipeline import write_predictions
-    from synthcap.sweep.results import summarise, write_result
-    from synthcap.sweep.stages import stage_name, train_stages, under_root
     from synthcap.training.trainer import checkpoint_path
 
     _threads(options.cpus)

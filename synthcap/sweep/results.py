@@ -21,6 +21,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from synthcap.eval.tables import results_table
 from synthcap.sweep.toml_write import write_text
 
 RESULT_FILE = "result.json"
@@ -54,8 +55,6 @@ def _per_frame(results) -> list[float | None]:
 
 def summarise(evaluation, rows: Sequence[str], fps: float) -> dict[str, Any]:
     """The per-row results of an :class:`~synthcap.eval.evaluate.Evaluation` (see the module doc)."""
-    from synthcap.eval.tables import results_table
-
     table = results_table(evaluation.results, methods=rows)
     pa = results_table(evaluation.pa_results, methods=rows)
     out: dict[str, Any] = {"columns": list(table.columns), "fps": fps, "rows": {}}

@@ -29,10 +29,11 @@ from pathlib import Path
 from typing import Any, Callable
 
 from synthcap.sweep.cells import Cell, base_stage_tables, base_tables, data_jobs, plan
-from synthcap.sweep.engine import Engine
+from synthcap.sweep.engine import Engine, progress_bar
 from synthcap.sweep.jobs import JobOptions, make_takes, prepare_base, run_cell
 from synthcap.sweep.results import CSV_FILE, read_result, results_csv
 from synthcap.sweep.spec import SweepSpec
+from synthcap.sweep.tables import tables_markdown
 from synthcap.sweep.toml_write import write_text
 
 TABLES_FILE = "tables.md"
@@ -71,8 +72,7 @@ def _write_plan(spec: SweepSpec, out: Path, cells: list[Cell]) -> Path:
 
 def write_outputs(spec: SweepSpec, out: Path, cells: list[Cell], results: dict[str, dict], final: bool = True) -> list[Path]:
     """``results.csv`` of the finished cells; with ``final`` also the tables and the plots."""
-    from synthcap.sweep.plots import plot_against_axis, plot_against_time
-    from synthcap.sweep.tables import tables_markdown
+    from synthcap.sweep.plots import plot_against_axis, plot_against_time  # deferred: cv2 is heavy (eval.plots)
 
     done = [(c, results[c.id]) for c in cells if c.id in results]
     written = [write_text(out / CSV_FILE, results_csv([a.name for a in spec.axes], done))]
@@ -110,8 +110,6 @@ def run_sweep(spec: SweepSpec, out: str | Path, engine: Engine, progress: bool =
 
 def _run_jobs(spec: SweepSpec, out: Path, engine: Engine, todo: list[Cell], run: SweepRun, progress: bool,
               log: Callable[[str], None]) -> None:
-    from synthcap.sweep.engine import progress_bar
-
     with engine:
         options = JobOptions(cpus=spec.cpus, device="cuda" if spec.gpus > 0 else "cpu", ray_bars=engine.uses_ray,
                              progress=progress)

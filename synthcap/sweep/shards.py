@@ -10,16 +10,17 @@ rebuilt from every complete take at the end, with the shards' failed takes.
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Any
 
 from synthcap.errors import ConfigError
+from synthcap.sweep.engine import progress_bar, ray_bar_class
 
 
 def make_shard(config, out: str, shard: tuple[int, int], workers: int, strict: bool, ray_bars: bool) -> dict[str, Any]:
     """Generate shard ``(i, N)`` of ``config`` into ``out`` (a job); returns its summary's fields."""
-    from synthcap.synth.generate import generate
-    from synthcap.sweep.engine import ray_bar_class
+    from synthcap.synth.generate import generate  # deferred: mujoco is heavy; synth.generate imports this module
 
     summary = generate(config, out, workers, shard, strict, progress=ray_bars, bar=ray_bar_class() if ray_bars else None,
                        desc=f"shard {shard[0]}/{shard[1]}: ", in_process=workers == 1)
@@ -33,10 +34,7 @@ def generate_with_engine(config, out: str | Path, engine, shards: int | None = N
     """Every take of ``config`` made by ``shards`` jobs of ``workers`` CPUs on ``engine``
     (default: as many shards as the engine's CPUs hold); returns the
     :class:`~synthcap.synth.generate.GenerateSummary` of them all."""
-    import time
-
-    from synthcap.synth.generate import GenerateSummary, write_index
-    from synthcap.sweep.engine import progress_bar
+    from synthcap.synth.generate import GenerateSummary, write_index  # deferred: as in make_shard
 
     if workers < 1 or (shards is not None and shards < 1):
         raise ConfigError(f"--workers and --ray-shards must be >= 1, got {workers} and {shards}")

@@ -202,7 +202,7 @@ def _axis(data: Any, i: int, where: _Where) -> AxisSpec:
 
 def spec_from_dict(data: dict[str, Any], source: str = "<spec>") -> SweepSpec:
     """Parse and check a spec table (see the module doc)."""
-    from synthcap.predict.pipeline import ROWS
+    from synthcap.predict.pipeline import ROWS  # deferred: torch is heavy
 
     where = _Where(source)
     data = where.table(data, "", ("name", "base", "axes", "seeds", "rows", "cpus", "gpus"), ("base", "axes", "rows"))

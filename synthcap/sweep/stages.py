@@ -86,7 +86,7 @@ def _cell_table(table: dict, training: CellTraining, inputs: dict[str, str], roo
 
 
 def _config(table: dict, out_dir: str):
-    from synthcap.models.config import stage_config_from_dict
+    from synthcap.models.config import stage_config_from_dict  # deferred: torch is heavy (the models package)
 
     return stage_config_from_dict({**table, "out_dir": out_dir, "log": {**table.get("log", {}), "progress": False}},
                                   f"stage {stage_name(table)}")
@@ -94,7 +94,7 @@ def _config(table: dict, out_dir: str):
 
 def _reusable(config, base_checkpoint: Path) -> bool:
     """The base checkpoint is at its final step and was trained from exactly ``config``."""
-    from synthcap.training.cli_train import stage_done
+    from synthcap.training.cli_train import stage_done  # deferred: torch is heavy
 
     return base_checkpoint.is_file() and stage_done(config)
 
@@ -102,6 +102,7 @@ def _reusable(config, base_checkpoint: Path) -> bool:
 def train_stages(tables: list[dict], root: str, training: CellTraining, device: str = "cpu",
                  log: Callable[[str], None] = print) -> dict[str, str]:
     """Resolve (reuse or train) every recipe stage for a cell; returns stage name -> checkpoint."""
+    # deferred: torch is heavy (the sweep parser imports this module)
     from synthcap.training.cli_train import stage_done
     from synthcap.training.stages import run_stage
     from synthcap.training.trainer import checkpoint_path
@@ -134,6 +135,7 @@ def train_stages(tables: list[dict], root: str, training: CellTraining, device: 
 def train_base(tables: list[dict], root: str, device: str = "cpu", log: Callable[[str], None] = print) -> dict[str, str]:
     """Train the recipe's stages not yet at their final step in ``root`` (as ``synthcap train
     --root ROOT --skip-done --fresh-if-changed`` would); returns stage name -> checkpoint."""
+    # deferred: torch is heavy (the sweep parser imports this module)
     from synthcap.training.cli_train import stage_done
     from synthcap.training.stages import run_stage
     from synthcap.training.trainer import checkpoint_path
