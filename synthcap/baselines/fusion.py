@@ -16,6 +16,16 @@ def average_fusion(estimates: Sequence[np.ndarray], weights: Sequence[float] | N
 
     A stream that is NaN at a joint (e.g. Tri-CPM without enough views) is left out of
     that joint's mean; the result is NaN only where every stream is.
+
+    Args:
+        estimates: S arrays of one shape ``(..., J, 3)``, metres, one frame (world here).
+        weights: S non-negative weights, not all 0 (default: equal).
+
+    Returns:
+        ``(..., J, 3)`` float64 weighted mean over the streams present at each joint.
+
+    Raises:
+        InputFormatError: no estimate, a last axis other than 3, or bad weights.
     """
     if not estimates:
         raise InputFormatError("average_fusion needs at least one estimate")

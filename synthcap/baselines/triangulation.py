@@ -88,13 +88,21 @@ class Triangulation:
 
     @property
     def num_inliers(self) -> np.ndarray:
+        """``(...)`` int, the number of views used for each point."""
         return self.inliers.sum(axis=0)
 
 
 def strongest_peaks(detections: Detections2D) -> tuple[np.ndarray, np.ndarray]:
     """Per view and joint the argmax of the belief map (Eq. 16): the detection or a clutter
-    peak of the same joint, whichever is more confident. Returns pixels ``(V, J, 2)`` and
-    confidence ``(V, J)`` (0 where nothing was found)."""
+    peak of the same joint, whichever is more confident.
+
+    Args:
+        detections: one frame's 2D detections of V views and J joints (pixels of each view's image).
+
+    Returns:
+        ``(pixels, confidence)``: ``(V, J, 2)`` float64 px (u right, v down) and ``(V, J)``
+        confidence in 0-1 (0 where nothing was found).
+    """
     pixels = np.array(detections.pixels, dtype=np.float64)
     conf = np.where(detections.detected, detections.confidence, 0.0).astype(np.float64)
     for (v, j, u, y), c in zip(detections.clutter, detections.clutter_confidence):
@@ -106,7 +114,15 @@ def strongest_peaks(detections: Detections2D) -> tuple[np.ndarray, np.ndarray]:
 
 
 def normalised_rays(cams: CameraArray, pixels: np.ndarray) -> np.ndarray:
-    """Undistorted normalised image coordinates ``(V, N, 2)`` of pixels ``(V, N, 2)``."""
+    """Undistorted normalised image coordinates of pixels.
+
+    Args:
+        cams: the V cameras (intrinsics in px, radial distortion ``k1``).
+        pixels: ``(V, N, 2)`` px in each camera's image.
+
+    Returns:
+        ``(V, N, 2)`` undistorted normalised coordinates ``(x/z, y/z)`` in the camera frame.
+    """
     xd = (pixels[..., 0] - cams.cx[:, None]) / cams.fx[:, None]
     yd = (pixels[..., 1] - cams.cy[:, None]) / cams.fy[:, None]
     xy_d = np.stack([xd, yd], axis=-1)
@@ -116,12 +132,18 @@ def normalised_rays(cams: CameraArray, pixels: np.ndarray) -> np.ndarray:
 def dlt(P: np.ndarray, xy: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """Weighted linear triangulation.
 
-    ``P (..., V, 3, 4)`` normalised projection matrices ``[R | t]`` (broadcast against the
-    points' leading axes), ``xy (..., V, 2)`` undistorted
-    normalised coordinates, ``weights (..., V)`` (0 drops a view). Returns ``(..., 3)``
-    world points; NaN where fewer than two views have weight or the point is at infinity.
     Each row pair ``w (x P_3 - P_1), w (y P_3 - P_2)`` is normalised to unit norm so the
     weights alone set each view's influence.
+
+    Args:
+        P: ``(..., V, 3, 4)`` normalised projection matrices ``[R | t]``
+            (``x_cam = R x_world + t``, metres), broadcast against the points' leading axes.
+        xy: ``(..., V, 2)`` undistorted normalised image coordinates.
+        weights: ``(..., V)`` non-negative view weights (0 drops a view).
+
+    Returns:
+        ``(..., 3)`` world points in metres; NaN where fewer than two views have weight or
+        the point is at infinity.
     """
     P3 = P[..., 2, :]
     rows = np.stack([xy[..., 0, None] * P3 - P[..., 0, :], xy[..., 1, None] * P3 - P[..., 1, :]], axis=-2)  # (..., V, 2, 4)
@@ -213,7 +235,16 @@ class Triangulator:
 
 def triangulate_detections(detections: Detections2D, cameras: Sequence[Camera] | CameraArray,
                            config: TriangulationConfig = TriangulationConfig()) -> Triangulation:
-    """Tri-CPM of one frame: ``(J, 3)`` joints from :class:`Detections2D` (strongest peaks)."""
+    """Tri-CPM of one frame: joints triangulated from the strongest peaks of 2D detections.
+
+    Args:
+        detections: one frame's detections of V views and J joints (px).
+        cameras: the V calibrated cameras, in the detections' view order.
+        config: the RANSAC / inlier settings.
+
+    Returns:
+        The :class:`Triangulation`: ``points`` ``(J, 3)`` world metres (NaN where not triangulated).
+    """
     pixels, conf = strongest_peaks(detections)
     return Triangulator(cameras, config)(pixels, conf)
 

@@ -42,7 +42,15 @@ def _check(pred: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def root_relative(joints: np.ndarray, root: int = ROOT_INDEX) -> np.ndarray:
-    """``(..., J, 3)`` minus its root joint."""
+    """Joints relative to their root joint.
+
+    Args:
+        joints: ``(..., J, 3)`` positions (any unit and frame; metres, world Z-up here).
+        root: index of the root joint along J (0: Hips in tc17, tc16, tc21).
+
+    Returns:
+        ``(..., J, 3)`` ``joints`` minus ``joints[..., root, :]``; the root row is zero.
+    """
     return joints - joints[..., root : root + 1, :]
 
 
@@ -62,14 +70,17 @@ class JointErrors:
 
     @property
     def excluded_frames(self) -> int:
+        """Number of frames left out because their ground truth has a NaN joint."""
         return int((~self.frame_included).sum())
 
     @property
     def missing(self) -> int:
+        """Number of joint-frames of the included frames without an estimate."""
         return int((~self.estimated[self.frame_included]).sum())
 
     @property
     def coverage(self) -> float:
+        """Fraction (0-1) of the included joint-frames that have an estimate; NaN when none."""
         n = self.estimated[self.frame_included].size
         return float(self.estimated[self.frame_included].mean()) if n else float("nan")
 
@@ -100,7 +111,21 @@ def _nanmean(a: np.ndarray, axis: int) -> np.ndarray:
 
 def joint_errors(pred: np.ndarray, gt: np.ndarray, root_relative_errors: bool = True, root: int = ROOT_INDEX,
                  joint_names: Sequence[str] = ()) -> JointErrors:
-    """Euclidean joint errors in mm of ``pred`` against ``gt`` (both ``(T, J, 3)`` metres)."""
+    """Euclidean joint errors in mm of ``pred`` against ``gt``.
+
+    Args:
+        pred: ``(T, J, 3)`` estimated joints, metres, world frame; NaN where not estimated.
+        gt: ``(T, J, 3)`` ground-truth joints, metres, same frame; a NaN removes the frame.
+        root_relative_errors: subtract each skeleton's own ``root`` joint first (the paper's metric).
+        root: index of the root joint along J.
+        joint_names: the J names, kept in the result for the per-joint tables.
+
+    Returns:
+        The :class:`JointErrors` (``(T, J)`` mm, NaN where not evaluated).
+
+    Raises:
+        InputFormatError: ``pred`` and ``gt`` are not of one shape ``(T, J, 3)``.
+    """
     pred, gt = _check(pred, gt)
     included = np.isfinite(gt).all(axis=(1, 2))
     if root_relative_errors:
@@ -112,7 +137,20 @@ def joint_errors(pred: np.ndarray, gt: np.ndarray, root_relative_errors: bool = 
 
 
 def mpjpe(pred: np.ndarray, gt: np.ndarray, root_relative_errors: bool = True, root: int = ROOT_INDEX) -> float:
-    """Mean per-joint position error in mm (see :func:`joint_errors` for missing data)."""
+    """Mean per-joint position error in mm (see :func:`joint_errors` for missing data).
+
+    Args:
+        pred: ``(T, J, 3)`` estimated joints, metres, world frame.
+        gt: ``(T, J, 3)`` ground-truth joints, metres, same frame.
+        root_relative_errors: compare root-relative joints (default, the paper's MPJPE).
+        root: index of the root joint along J.
+
+    Returns:
+        MPJPE in mm over every evaluated joint-frame (NaN when none).
+
+    Raises:
+        InputFormatError: the shapes differ or are not ``(T, J, 3)``.
+    """
     return joint_errors(pred, gt, root_relative_errors, root).mean()
 
 
@@ -141,7 +179,20 @@ def procrustes_align(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
 
 
 def pa_joint_errors(pred: np.ndarray, gt: np.ndarray, joint_names: Sequence[str] = ()) -> JointErrors:
-    """Joint errors (mm) after per-frame Procrustes alignment (PA-MPJPE)."""
+    """Joint errors (mm) after per-frame Procrustes alignment (PA-MPJPE).
+
+    Args:
+        pred: ``(T, J, 3)`` estimated joints, metres; aligned to ``gt`` per frame by
+            :func:`procrustes_align` (rotation, translation, scale).
+        gt: ``(T, J, 3)`` ground-truth joints, metres.
+        joint_names: the J names, kept in the result.
+
+    Returns:
+        The :class:`JointErrors` (``(T, J)`` mm) of the aligned estimate (not root-relative).
+
+    Raises:
+        InputFormatError: the shapes differ or are not ``(T, J, 3)``.
+    """
     pred, gt = _check(pred, gt)
     return joint_errors(procrustes_align(pred, gt), gt, root_relative_errors=False, joint_names=joint_names)
 
@@ -172,8 +223,15 @@ def pooled_mean(results: Iterable[TakeResult]) -> float:
 
 
 def group_means(results: Sequence[TakeResult], *keys: str) -> dict[tuple[str, ...], float]:
-    """Pooled MPJPE (mm) per distinct value of the TakeResult attributes ``keys``
-    (e.g. ``"method", "split", "sequence"``), in first-seen order."""
+    """Pooled MPJPE (mm) per distinct value of the TakeResult attributes ``keys``.
+
+    Args:
+        results: the per-take results to group.
+        *keys: :class:`TakeResult` attribute names, e.g. ``"method", "split", "sequence"``.
+
+    Returns:
+        ``{(value of each key, ...): pooled MPJPE mm}`` in first-seen order.
+    """
     groups: dict[tuple[str, ...], list[TakeResult]] = {}
     for r in results:
         groups.setdefault(tuple(getattr(r, k) for k in keys), []).append(r)
@@ -189,7 +247,15 @@ def trusted_share(errors: JointErrors, trusted: JointErrors) -> float:
 
 def coverage_results(results: Sequence[TakeResult], trusted: Sequence[TakeResult]) -> list[TakeResult]:
     """Results whose "errors" are 100 where a joint-frame is trusted and 0 where it is only
-    evaluated: their pooled means (tables, group means) are the coverage in percent."""
+    evaluated: their pooled means (tables, group means) are the coverage in percent.
+
+    Args:
+        results: the per-take results of every evaluated joint-frame.
+        trusted: the same results, in the same order, masked to the trusted joint-frames.
+
+    Returns:
+        One :class:`TakeResult` per pair, its ``errors.errors`` ``(T, J)`` holding 100 / 0 / NaN.
+    """
     out = []
     for r, t in zip(results, trusted):
         indicator = np.where(np.isfinite(t.errors.errors), 100.0, np.where(np.isfinite(r.errors.errors), 0.0, np.nan))
