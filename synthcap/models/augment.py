@@ -19,7 +19,14 @@ from synthcap.errors import InputFormatError
 
 
 def vertical_rotations(angles: torch.Tensor) -> torch.Tensor:
-    """``(B,)`` radians -> ``(B, 3, 3)`` rotations about world z."""
+    """Rotation matrices about world z (counter-clockwise seen from above).
+
+    Args:
+        angles: ``(B,)`` angles in rad.
+
+    Returns:
+        ``(B, 3, 3)`` rotations, same dtype and device as ``angles``.
+    """
     c, s = torch.cos(angles), torch.sin(angles)
     zero, one = torch.zeros_like(c), torch.ones_like(c)
     return torch.stack([c, -s, zero, s, c, zero, zero, zero, one], dim=-1).view(-1, 3, 3)
@@ -30,6 +37,16 @@ def rotate_volume(volume: torch.Tensor, rotations: torch.Tensor) -> torch.Tensor
 
     A vertical rotation keeps every z layer in place, so trilinear resampling is bilinear
     resampling of each layer (half the taps): the layers are stacked as 2D channels.
+
+    Args:
+        volume: ``(B, C, X, Y, Z)`` voxels along world x, y, z (equal voxel size on x and y).
+        rotations: ``(B, 3, 3)`` rotations about world z (:func:`vertical_rotations`).
+
+    Returns:
+        ``(B, C, X, Y, Z)`` the volume resampled at ``R^T q`` (zero outside the grid).
+
+    Raises:
+        InputFormatError: wrong shapes, or a rotation that is not about the z axis.
     """
     if volume.dim() != 5 or rotations.shape != (volume.shape[0], 3, 3):
         raise InputFormatError(f"rotate_volume: expected (B, C, X, Y, Z) and (B, 3, 3), got "
@@ -51,14 +68,31 @@ def rotate_volume(volume: torch.Tensor, rotations: torch.Tensor) -> torch.Tensor
 
 
 def rotate_joints(joints: torch.Tensor, rotations: torch.Tensor) -> torch.Tensor:
-    """``(B, J, 3)`` root-relative joints turned by ``rotations (B, 3, 3)``."""
+    """Root-relative joints turned by per-sample rotations.
+
+    Args:
+        joints: ``(B, J, 3)`` root-relative joints, metres, world axes.
+        rotations: ``(B, 3, 3)`` rotations (applied as ``R p``).
+
+    Returns:
+        ``(B, J, 3)`` rotated joints, dtype of ``joints``.
+    """
     return joints @ rotations.to(joints.dtype).transpose(1, 2)
 
 
 def random_vertical_rotation(
     volume: torch.Tensor, joints: torch.Tensor, generator: torch.Generator | None = None
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Volume and joints both turned by one uniform angle per sample (drawn from ``generator``, on CPU)."""
+    """Volume and joints both turned by one uniform angle in [0, 2 pi) rad per sample.
+
+    Args:
+        volume: ``(B, C, X, Y, Z)`` PVH volumes along world x, y, z.
+        joints: ``(B, J, 3)`` root-relative target joints, metres.
+        generator: the CPU generator the B angles are drawn from (None: torch's global one).
+
+    Returns:
+        ``(volume, joints)`` rotated alike, shapes as given.
+    """
     angles = torch.rand(volume.shape[0], generator=generator, dtype=torch.float64) * (2 * math.pi)
     rotations = vertical_rotations(angles).to(volume.device)
     return rotate_volume(volume, rotations), rotate_joints(joints, rotations.to(joints.device))

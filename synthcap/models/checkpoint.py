@@ -65,7 +65,15 @@ def stage_checkpoint(path: str, expected: str) -> dict:
 
 def load_model(path: str | Path, device: str | torch.device = "cpu") -> nn.Module:
     """The network of checkpoint ``path`` (any stage) with its trained weights, in eval mode;
-    its ``checkpoint`` attribute holds the stage config, metrics and model metadata."""
+    its ``checkpoint`` attribute holds the stage config, metrics and model metadata.
+
+    Args:
+        path: a stage checkpoint (``.pt``) written by :class:`~synthcap.training.trainer.Trainer`.
+        device: where the returned module lives.
+
+    Returns:
+        The built :class:`torch.nn.Module` (PVHNet, JointLSTM, a fusion or FusedPoseModel).
+    """
     state = torch.load(path, map_location="cpu", weights_only=False)
     model = build_model(state["model_meta"])
     model.load_state_dict(state["model"])

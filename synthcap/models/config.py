@@ -118,7 +118,18 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 
 def model_preset(size: str, part: str) -> Any:
-    """The ``paper`` or ``small`` config of ``part`` (``pvh_net``, ``temporal``, ``fusion``)."""
+    """The preset config of one model part.
+
+    Args:
+        size: ``"paper"`` or ``"small"``.
+        part: ``"pvh_net"``, ``"temporal"`` or ``"fusion"``.
+
+    Returns:
+        The :class:`PVHNetConfig`, :class:`TemporalConfig` or :class:`FusionConfig` preset.
+
+    Raises:
+        ConfigError: an unknown ``size``.
+    """
     if size not in PRESETS:
         raise ConfigError(f"unknown model size {size!r}; choose from {', '.join(PRESETS)}")
     return PRESETS[size][part]
@@ -246,11 +257,25 @@ class StageConfig:
     log: LogConfig = LogConfig()
 
     def to_dict(self) -> dict[str, Any]:
+        """The config as nested plain dicts (what checkpoints store)."""
         return dataclasses.asdict(self)
 
 
 def stage_config_from_dict(table: dict[str, Any], where: str = "config", root: str = ".") -> StageConfig:
-    """A StageConfig from a parsed TOML table; relative paths are taken relative to ``root``."""
+    """A StageConfig from a parsed TOML table; relative paths are taken relative to ``root``.
+
+    Args:
+        table: the parsed stage table (``stage``, ``size``, ``out_dir``, ``[data]``, ``[optim]``,
+            ``[model]``, ``[inputs]``, ``[log]``).
+        where: the file or place named in error messages.
+        root: the folder relative paths in the table are resolved against.
+
+    Returns:
+        The validated :class:`StageConfig`.
+
+    Raises:
+        ConfigError: an unknown key, a missing or mistyped value (naming ``where``).
+    """
     top = {"stage", "size", "out_dir", "seed", "augment"}
     known = top | {"data", "optim", "model", "inputs", "log"}
     unknown = sorted(set(table) - known)
@@ -292,14 +317,31 @@ TOP_KEYS = ("stage", "size", "out_dir", "seed", "augment", "data", "optim", "inp
 
 
 def stored_table(config: dict[str, Any]) -> dict[str, Any]:
-    """A checkpoint's stored ``StageConfig.to_dict()`` as the TOML table :func:`stage_config_from_dict`
-    reads (plain JSON values: tuples become lists, as in a TOML file)."""
+    """A checkpoint's stored config as the TOML table :func:`stage_config_from_dict` reads.
+
+    Args:
+        config: a checkpoint's ``StageConfig.to_dict()``.
+
+    Returns:
+        The table, plain JSON values (tuples become lists, as in a TOML file).
+    """
     table = {k: config[k] for k in TOP_KEYS if k in config}
     table["model"] = {k: config[k] for k in MODEL_PARTS if k in config}
     return json.loads(json.dumps(table))
 
 
 def load_stage_config(path: str, root: str | None = None) -> StageConfig:
-    """Read a stage config file (TOML or YAML); relative paths inside it are relative to ``root`` (default: the
-    current working directory, as for ``synthcap generate``)."""
+    """Read a stage config file (TOML or YAML).
+
+    Args:
+        path: the stage config file.
+        root: the folder relative paths inside it are relative to (default: the current
+            working directory, as for ``synthcap generate``).
+
+    Returns:
+        The validated :class:`StageConfig`.
+
+    Raises:
+        ConfigError: the file is missing, unreadable or invalid (naming the file).
+    """
     return stage_config_from_dict(read_config_file(path, "training stage config"), str(path), root or ".")

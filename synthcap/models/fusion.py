@@ -37,6 +37,18 @@ class DenseFusion(nn.Module):
             self.vision_weight = nn.Parameter(torch.full((config.joints, 3), 0.5))
 
     def forward(self, vision: torch.Tensor, imu: torch.Tensor) -> torch.Tensor:
+        """Fused joints of the two streams.
+
+        Args:
+            vision: ``(B, J, 3)`` the vision LSTM's root-relative joints, metres.
+            imu: ``(B, J, 3)`` the IMU LSTM's root-relative joints, metres.
+
+        Returns:
+            ``(B, J, 3)`` fused root-relative joints, metres.
+
+        Raises:
+            InputFormatError: the shapes differ or are not ``(B, J, 3)``.
+        """
         _check_pair(vision, imu, self.config.joints)
         b = vision.shape[0]
         out = self.net(torch.cat([vision.reshape(b, -1), imu.reshape(b, -1)], dim=1)).view_as(vision)
@@ -55,6 +67,8 @@ class AveragedFusion(nn.Module):
         self.joints = joints
 
     def forward(self, vision: torch.Tensor, imu: torch.Tensor) -> torch.Tensor:
+        """``(B, J, 3)`` mean of the two streams' ``(B, J, 3)`` joints (metres); InputFormatError
+        when the shapes differ or are not ``(B, J, 3)``."""
         _check_pair(vision, imu, self.joints)
         return 0.5 * (vision + imu)
 
@@ -67,7 +81,18 @@ class FusedPoseModel(nn.Module):
         self.pvh_net, self.vision_lstm, self.imu_lstm, self.fusion = pvh_net, vision_lstm, imu_lstm, fusion
 
     def forward(self, pvh_window: torch.Tensor, imu_window: torch.Tensor) -> torch.Tensor:
-        """``pvh_window (B, f, C, G, G, G)``, ``imu_window (B, f, D)`` -> ``(B, J, 3)``."""
+        """Joints of the last frame of two look-back windows.
+
+        Args:
+            pvh_window: ``(B, f, C, G, G, G)`` PVH volumes (occupancy in [0, 1]) of the f frames.
+            imu_window: ``(B, f, D)`` IMU features of the same frames.
+
+        Returns:
+            ``(B, J, 3)`` fused root-relative joints of the last frame, metres.
+
+        Raises:
+            InputFormatError: the windows are not of those shapes, or differ in B or f.
+        """
         if pvh_window.dim() != 6 or imu_window.dim() != 3 or pvh_window.shape[:2] != imu_window.shape[:2]:
             raise InputFormatError(
                 f"FusedPoseModel: expected (B, f, C, G, G, G) and (B, f, D), got {tuple(pvh_window.shape)}, "

@@ -57,7 +57,18 @@ class PVHNet(nn.Module):
         )
 
     def forward(self, volume: torch.Tensor) -> torch.Tensor:
-        """``(B, C, G, G, G)`` occupancy in [0, 1] -> ``(B, J, 3)`` root-relative metres."""
+        """Joints of one frame from its PVH volume.
+
+        Args:
+            volume: ``(B, C, G, G, G)`` occupancy in [0, 1] along world x, y, z
+                (C: ``config.in_channels``, G: ``config.grid``).
+
+        Returns:
+            ``(B, J, 3)`` root-relative joints, metres, world axes.
+
+        Raises:
+            InputFormatError: ``volume`` is not ``(B, C, G, G, G)``.
+        """
         c, g = self.config.in_channels, self.config.grid
         if volume.dim() != 5 or volume.shape[1:] != (c, g, g, g):
             raise InputFormatError(f"PVHNet: expected a (B, {c}, {g}, {g}, {g}) volume, got {tuple(volume.shape)}")

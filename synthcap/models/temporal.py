@@ -23,7 +23,18 @@ State = tuple[torch.Tensor, torch.Tensor]
 
 def residual_index(input_dim: int, joints: int) -> list[int]:
     """Positions of the output joints in a joint-vector input (joint sets told apart by their
-    sizes: 21, 17, 16); ConfigError when the input is not a joint vector holding them."""
+    sizes: 21, 17, 16).
+
+    Args:
+        input_dim: the LSTM's input size D (3 x the input joints for a joint vector).
+        joints: the number of output joints J.
+
+    Returns:
+        J indices into the ``D // 3`` input joints, in the output joint order.
+
+    Raises:
+        ConfigError: the input is not a joint vector holding the output joints.
+    """
     by_size = {len(names): names for names in JOINT_SETS.values()}
     inp, out = by_size.get(input_dim // 3) if input_dim % 3 == 0 else None, by_size.get(joints)
     if inp is None or out is None or not set(out) <= set(inp):
@@ -51,21 +62,49 @@ class JointLSTM(nn.Module):
             raise InputFormatError(f"JointLSTM: expected (B, f, {self.config.input_dim}), got {tuple(x.shape)}")
 
     def forward(self, window: torch.Tensor) -> torch.Tensor:
-        """``(B, f, D)`` look-back window ending at frame t -> ``(B, J, 3)`` joints of frame t."""
+        """Joints of the last frame of a look-back window.
+
+        Args:
+            window: ``(B, f, D)`` the f input frames ending at frame t (D: ``config.input_dim``).
+
+        Returns:
+            ``(B, J, 3)`` joints of frame t (root-relative metres, as the training targets).
+
+        Raises:
+            InputFormatError: ``window`` is not ``(B, f, D)``.
+        """
         self._check(window)
         out, _ = self.lstm(window)
         return self.output(out[:, -1], window[:, -1])
 
     def output(self, top: torch.Tensor, last: torch.Tensor) -> torch.Tensor:
-        """The top layer's last hidden state ``(B, hidden)`` and the window's last frame
-        ``(B, D)`` -> joints ``(B, J, 3)``."""
+        """The read-out (plus the residual input joints when ``config.residual``).
+
+        Args:
+            top: ``(B, hidden)`` the top layer's last hidden state.
+            last: ``(B, D)`` the window's last input frame.
+
+        Returns:
+            ``(B, J, 3)`` joints, root-relative metres.
+        """
         joints = self.readout(top)
         if self.config.residual:
             joints = joints + last[:, self.residual_at]
         return joints.view(top.shape[0], self.config.joints, 3)
 
     def step(self, frame: torch.Tensor, state: State | None = None) -> tuple[torch.Tensor, State]:
-        """One frame ``(B, D)`` with carried ``state`` -> joints ``(B, J, 3)`` and the new state."""
+        """One streamed frame through the LSTM with its carried state.
+
+        Args:
+            frame: ``(B, D)`` the current input frame.
+            state: ``(h, c)``, each ``(layers, B, hidden)``, from the previous step (None: zeros).
+
+        Returns:
+            ``(joints, state)``: ``(B, J, 3)`` root-relative metres and the new ``(h, c)``.
+
+        Raises:
+            InputFormatError: ``frame`` is not ``(B, D)``.
+        """
         self._check(frame[:, None])
         out, state = self.lstm(frame[:, None], state)
         return self.output(out[:, -1], frame), state
