@@ -30,7 +30,14 @@ SOLVE_METHODS = ("full", "orientation")  # synthcap.solve.take_solve.METHODS (no
 
 
 def add_infer_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``infer`` subcommand (sets ``func``)."""
+    """Add the ``infer`` subcommand (sets ``func``).
+
+    Args:
+        subparsers: the CLI's subcommand table (``ArgumentParser.add_subparsers()``).
+
+    Returns:
+        The new subcommand's parser.
+    """
     p = subparsers.add_parser(
         "infer", help="run the fusion pipeline frame by frame over takes and write the estimated joints",
         description="Streams every frame of every take through the pipeline of the checkpoints: the PVH from "
@@ -68,6 +75,20 @@ def add_infer_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
 
 
 def run_infer(args: argparse.Namespace) -> int:
+    """``synthcap infer``: stream every take of ``args.takes`` through the pipeline and write
+    each row's joints (world metres) and trust as ``--predictions`` files.
+
+    Args:
+        args: the parsed ``infer`` options.
+
+    Returns:
+        0 (the exit status).
+
+    Raises:
+        ConfigError: bad options (``--imu-in-worker`` without ``--vision-process``, a speed
+            option refused, an unknown row).
+        InputFormatError: a bad checkpoint chain or take file.
+    """
     if args.imu_in_worker and not args.vision_process:
         raise ConfigError("--imu-in-worker goes with --vision-process")
     paths = take_paths(args.takes)
@@ -119,8 +140,18 @@ def _stack(frames: list[dict], row: str):
 
 
 def select_rows(available: tuple[str, ...], wanted: list[str] | None) -> tuple[str, ...]:
-    """The rows asked for (names or file slugs, any case), in pipeline order; ConfigError for
-    one the checkpoints cannot give."""
+    """The rows asked for, in pipeline order.
+
+    Args:
+        available: the rows the checkpoints give, in pipeline order.
+        wanted: row names or file slugs (any case); None or empty: every available row.
+
+    Returns:
+        The chosen rows, in the order of ``available``.
+
+    Raises:
+        ConfigError: an unknown row, or one the checkpoints cannot give.
+    """
     if not wanted:
         return available
     keys = {k: r for r in ROWS for k in (r.lower(), row_file_name(r))}
@@ -136,7 +167,15 @@ def select_rows(available: tuple[str, ...], wanted: list[str] | None) -> tuple[s
 
 
 def output_paths(out: Path, rows: tuple[str, ...]) -> dict[str, Path]:
-    """``--out`` for a single row, else ``<stem>_<row slug>.npz`` beside it."""
+    """Where each row's predictions go.
+
+    Args:
+        out: the ``--out`` ``.npz`` path.
+        rows: the rows written.
+
+    Returns:
+        Row -> path: ``out`` itself for a single row, else ``<stem>_<row slug>.npz`` beside it.
+    """
     if len(rows) == 1:
         return {rows[0]: out}
     return {row: out.with_name(f"{out.stem}_{row_file_name(row)}.npz") for row in rows}

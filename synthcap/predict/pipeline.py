@@ -104,9 +104,19 @@ class PipelineCheckpoints:
     @classmethod
     def from_checkpoint(cls, path: str | Path, solve: TakeSolveConfig | None = None) -> "PipelineCheckpoints":
         """The checkpoints reachable from one stage checkpoint through the ``[inputs]`` its
-        config recorded (a fusion checkpoint gives all four). ``solve`` None: the solve that
-        wrote the IMU LSTM's training files (their stored config) when it was trained on
-        solved joints, else the default."""
+        config recorded (a fusion checkpoint gives all four).
+
+        Args:
+            path: a stage checkpoint (``.pt``).
+            solve: the IMU solve; None: the solve that wrote the IMU LSTM's training files
+                (their stored config) when it was trained on solved joints, else the default.
+
+        Returns:
+            The :class:`PipelineCheckpoints` (``""`` for a stage the chain does not reach).
+
+        Raises:
+            InputFormatError: a checkpoint records no upstream it needs, or names a missing file.
+        """
         found: dict[str, str] = {}
         _collect(Path(path), found)
         if solve is None:
@@ -242,8 +252,18 @@ Cells = list[tuple[Callable[[torch.Tensor], torch.Tensor], Callable[[torch.Tenso
 
 
 def float_cells(lstm: torch.nn.LSTM) -> Cells:
-    """Per layer of a plain ``nn.LSTM``: its input term ``x -> W_ih x``, its hidden term
-    ``h -> W_hh h + b_ih + b_hh`` and the summed biases (the term of a zero state)."""
+    """The cells of a plain ``nn.LSTM``, one ``(input term, hidden term, bias)`` per layer.
+
+    Args:
+        lstm: a unidirectional ``nn.LSTM`` with biases and no projection.
+
+    Returns:
+        Per layer: ``x -> W_ih x``, ``h -> W_hh h + b_ih + b_hh`` and the summed biases
+        ``(4 hidden,)`` (the term of a zero state), gate order i, f, g, o.
+
+    Raises:
+        ConfigError: the LSTM has projections, no biases or two directions.
+    """
     if lstm.proj_size or not lstm.bias or lstm.bidirectional:
         raise ConfigError("LookbackStream runs plain unidirectional LSTM cells with biases")
     cells = []
@@ -285,7 +305,14 @@ class LookbackStream:
                             for k, (_, hidden, bias) in enumerate(self.cells)]
 
     def push(self, x: torch.Tensor) -> torch.Tensor:
-        """Frame features ``(D,)`` -> joints ``(J, 3)`` of the window ending at this frame."""
+        """Advance the windows in flight by one frame.
+
+        Args:
+            x: ``(D,)`` the frame's features (the LSTM's input row).
+
+        Returns:
+            ``(J, 3)`` joints (root-relative metres) of the window ending at this frame.
+        """
         self.prepare()
         hidden, self._hidden = self._hidden, None
         cfg = self.lstm.config
@@ -325,8 +352,18 @@ class _Clock:
 # ---------------------------------------------------------------------------- per-take state
 def imu_feature(orientation: np.ndarray, solved: np.ndarray | None, imu_input: str,
                 device: torch.device | str = "cpu") -> torch.Tensor:
-    """The IMU LSTM's per-frame input ``(K, D)`` float32 as the trainer built it: the raw
-    orientations ``(K, 13, 4)`` (``imu_input = "raw"``) or the solved TC21 joints ``(K, 21, 3)``, NaN -> 0."""
+    """The IMU LSTM's per-frame input as the trainer built it (NaN -> 0).
+
+    Args:
+        orientation: ``(K, 13, 4)`` wxyz IMU orientations (sensor to IMU world), used when
+            ``imu_input`` is ``"raw"``.
+        solved: ``(K, 21, 3)`` solved TC21 joints, root-relative metres, used when ``"solved"``.
+        imu_input: ``"raw"`` or ``"solved"`` (the IMU LSTM checkpoint's ``data.imu_input``).
+        device: where the tensor lives.
+
+    Returns:
+        ``(K, D)`` float32, D = 52 (raw) or 63 (solved).
+    """
     x = orientation if imu_input == "raw" else solved
     x = np.asarray(x, np.float32).reshape(len(x), -1)
     return torch.from_numpy(np.where(np.isfinite(x), x, np.float32(0.0))).to(device)
@@ -343,15 +380,32 @@ class ImuBranch:
 
     @classmethod
     def for_take(cls, solve_args: tuple | None, nets: PipelineNets, device: torch.device | str = "cpu") -> "ImuBranch":
-        """The branch of one take: its solve built from ``solve_args`` (``TakeSolveStream``'s
-        arguments; None: no solve) and ``nets``' IMU LSTM."""
+        """The branch of one take.
+
+        Args:
+            solve_args: :class:`~synthcap.solve.take_solve.TakeSolveStream`'s arguments (None: no solve).
+            nets: the pipeline's nets (its IMU LSTM, ``imu_input``, joint set and look-back).
+            device: where the IMU LSTM runs.
+
+        Returns:
+            The :class:`ImuBranch`.
+        """
         solve = None if solve_args is None else TakeSolveStream(*solve_args)
         return cls(solve, nets.lstm_imu, nets.imu_input, nets.joint_set, nets.lookback, device)
 
     def push(self, orientation: np.ndarray, acceleration: np.ndarray, valid: np.ndarray,
              clock: "_Clock | None" = None) -> dict[str, torch.Tensor]:
-        """One frame's ``(13, 4)`` wxyz, ``(13, 3)`` m/s^2, ``(13,)`` readings -> the
-        ``Solved IMU`` and ``IMU-LSTM`` joints ``(J, 3)`` it computes (``clock``: times them)."""
+        """One frame of IMU readings through the solve and the IMU LSTM.
+
+        Args:
+            orientation: ``(13, 4)`` wxyz, sensor to IMU world frame.
+            acceleration: ``(13, 3)`` m/s^2, sensor frame, gravity included.
+            valid: ``(13,)`` bool, the sensors that gave a reading.
+            clock: times the parts (None: not timed).
+
+        Returns:
+            ``{"Solved IMU": (J, 3), "IMU-LSTM": (J, 3)}`` root-relative metres, the rows it computes.
+        """
         out: dict[str, torch.Tensor] = {}
         solved = None
         if self.solve is not None:
@@ -421,10 +475,23 @@ class PosePipeline:
     @classmethod
     def load(cls, checkpoints: PipelineCheckpoints | str | Path, device: str | torch.device = "cpu",
              rows: tuple[str, ...] | None = None, grid: VoxelGrid | None = None) -> "PosePipeline":
-        """A pipeline from checkpoints (a :class:`PipelineCheckpoints` or one stage checkpoint,
-        whose recorded ``[inputs]`` give the upstream ones), computing ``rows`` (None: every
-        row they give; the parts no asked row needs are not run). ``grid``: the PVH grid the
-        caller's config names (None: the convnet's own; another one is refused, :meth:`check_grid`)."""
+        """A pipeline from checkpoints.
+
+        Args:
+            checkpoints: a :class:`PipelineCheckpoints` or one stage checkpoint, whose recorded
+                ``[inputs]`` give the upstream ones.
+            device: where the nets run.
+            rows: the rows to compute (None: every row they give; the parts no asked row needs
+                are not run).
+            grid: the PVH grid the caller's config names (None: the convnet's own).
+
+        Returns:
+            The :class:`PosePipeline`.
+
+        Raises:
+            InputFormatError: a broken checkpoint chain, or ``grid`` is not the convnet's (:meth:`check_grid`).
+            ConfigError: a row the checkpoints cannot give.
+        """
         if not isinstance(checkpoints, PipelineCheckpoints):
             checkpoints = PipelineCheckpoints.from_checkpoint(checkpoints)
         device = torch.device(device)
@@ -440,10 +507,12 @@ class PosePipeline:
 
     @property
     def needs_volume(self) -> bool:
+        """True when the pipeline runs the convnet (and so needs a PVH per frame)."""
         return self.nets.pvh_net is not None
 
     @property
     def joint_set(self) -> str:
+        """The joint set the checkpoints predict (``tc17``, ``tc16`` or ``tc21``)."""
         return self.nets.joint_set
 
     @property
@@ -454,13 +523,27 @@ class PosePipeline:
         return trained_grid(self.nets.pvh_meta or {"pvh_net": {"grid": DEFAULT_RESOLUTION}})
 
     def check_grid(self, grid: VoxelGrid | None, where: str = "the pipeline config") -> None:
-        """InputFormatError (one line, naming the convnet's checkpoint) when ``grid`` (a config's
-        grid; None: as trained) is not the grid the convnet was trained on."""
+        """Refuse a PVH grid the convnet was not trained on.
+
+        Args:
+            grid: a config's grid (None: as trained, nothing to check).
+            where: what names the grid in the message.
+
+        Raises:
+            InputFormatError: (one line, naming the convnet's checkpoint) another grid.
+        """
         if grid is not None and self.needs_volume:
             check_grid(self.grid, grid_record(grid), self.checkpoints.finetune or self.checkpoints.pvh_net, where)
 
     def hull_for(self, info: TakeInfo) -> FrameHull:
-        """The (cached) hull of a take's camera set, on the convnet's :attr:`grid`."""
+        """The (cached) hull of a take's camera set, on the convnet's :attr:`grid`.
+
+        Args:
+            info: the take's constant parts (its calibrated cameras).
+
+        Returns:
+            The :class:`~synthcap.vision.frame_hull.FrameHull`, shared by takes of the same cameras.
+        """
         key = json.dumps([camera_to_dict(c) for c in info.cameras], default=lambda o: np.asarray(o).tolist())
         if key not in self._hulls:
             self._hulls[key] = FrameHull(info.cameras, grid_of_record(self.grid), self.device)
@@ -477,8 +560,20 @@ class PosePipeline:
         self._take = _TakeState(take.info, take, self)
 
     def step(self, sample: Sample) -> dict[str, np.ndarray]:
-        """One frame -> row -> ``(J, 3)`` world metres. Frames of a take must come in order
-        from frame 0 (a frame 0 or a new take restarts the state)."""
+        """One streamed frame through every row.
+
+        Frames of a take must come in order from frame 0 (a frame 0 or a new take restarts
+        the state); :attr:`last_trust` then holds the frame's trust.
+
+        Args:
+            sample: the frame (mattes, semantic channels, IMU readings of its take).
+
+        Returns:
+            Row name -> ``(J, 3)`` joints, world metres (the root: see the module docstring).
+
+        Raises:
+            ConfigError: a frame out of order.
+        """
         st = self._take
         if st is None or st.info.name != sample.take.name:
             st = self._take = _TakeState(sample.take, None, self)
@@ -627,14 +722,30 @@ class PosePipeline:
 
     # ------------------------------------------------------------------ whole takes
     def predict_take(self, take: Take, progress: bool | None = None) -> dict[str, np.ndarray]:
-        """Every frame of ``take``, batched: row -> ``(T, J, 3)`` world metres, equal to
-        :meth:`step` over the frames in order."""
+        """Every frame of ``take``, batched, equal to :meth:`step` over the frames in order.
+
+        Args:
+            take: the take (stored PVH when its file has one, else mattes and cameras).
+            progress: show a bar over the PVH chunks.
+
+        Returns:
+            Row name -> ``(T, J, 3)`` joints, world metres.
+        """
         return self.predict_take_trusted(take, progress)[0]
 
     def predict_take_trusted(self, take: Take, progress: bool | None = None
                              ) -> tuple[dict[str, np.ndarray], dict[str, JointTrust]]:
-        """:meth:`predict_take` and the rows' ``(T, J)`` trust (:mod:`synthcap.predict.trust`;
-        :meth:`step` gives the same frame by frame in :attr:`last_trust`)."""
+        """:meth:`predict_take` and the rows' trust (:meth:`step` gives the same frame by
+        frame in :attr:`last_trust`).
+
+        Args:
+            take: the take.
+            progress: show a bar over the PVH chunks.
+
+        Returns:
+            ``(joints, trust)``: row -> ``(T, J, 3)`` world metres, and row -> ``(T, J)``
+            :class:`~synthcap.validity.JointTrust` (:mod:`synthcap.predict.trust`).
+        """
         st = _TakeState(take.info, take, self)
         t_all = take.num_frames
         with torch.inference_mode():
@@ -697,9 +808,21 @@ class PosePipeline:
 
 def write_predictions(path: str | Path, per_take: dict[str, np.ndarray],
                       trust: dict[str, JointTrust] | None = None) -> Path:
-    """Write ``take name -> (T, J, 3)`` joints (metres) as one ``.npz`` atomically (temp +
-    rename): the file ``synthcap evaluate --predictions NAME=PATH.npz`` reads; with ``trust``
-    (take name -> ``(T, J)``) also ``<take>/valid`` and ``<take>/confidence``."""
+    """Write predictions as one ``.npz`` atomically (temp + rename): the file
+    ``synthcap evaluate --predictions NAME=PATH.npz`` reads.
+
+    Args:
+        path: the ``.npz`` to write (its folder is made).
+        per_take: take name -> ``(T, J, 3)`` joints, world metres.
+        trust: take name -> ``(T, J)`` :class:`~synthcap.validity.JointTrust`, written as
+            ``<take>/valid`` and ``<take>/confidence`` (None: no trust arrays).
+
+    Returns:
+        ``path``.
+
+    Raises:
+        InputFormatError: joints not ``(T, J, 3)`` or a trust of another ``(T, J)``.
+    """
     path = Path(path)
     arrays = {}
     for name, joints in per_take.items():

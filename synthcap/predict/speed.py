@@ -152,17 +152,33 @@ def _device(net: nn.Module | None) -> torch.device | None:
 
 
 def cell_weight_bytes(lstm: nn.Module) -> int:
-    """Bytes of the float32 weight matrices a streamed step of a JointLSTM reads."""
+    """Bytes of the float32 weight matrices a streamed step of a JointLSTM reads.
+
+    Args:
+        lstm: a :class:`~synthcap.models.temporal.JointLSTM` (its ``lstm`` submodule is read).
+
+    Returns:
+        4 x the number of weight-matrix entries, bytes (biases left out).
+    """
     return sum(p.numel() * 4 for name, p in lstm.lstm.named_parameters() if name.startswith("weight"))
 
 
 def check_speed_options(nets, options: Sequence[str], parts: Collection[str] = NET_PARTS,
                         features: Collection[str] | None = None, refuse_slow: bool = True) -> None:
-    """Raise ConfigError (one line: the option and why) for an unknown option, a combination
-    that does not go together, an option for another device, or (``refuse_slow``) an option
-    that would be slower than the plain nets named in ``parts`` on this machine (module
-    docstring). ``features``: the CPU's features (:data:`synthcap.host.FEATURES` names; None:
-    :func:`synthcap.host.cpu_features`)."""
+    """Check speed options against the nets and this machine before anything runs.
+
+    Args:
+        nets: the :class:`~synthcap.predict.pipeline.PipelineNets`.
+        options: speed option names (:data:`SPEED_OPTIONS`, :data:`LOSSY_OPTIONS`).
+        parts: the nets the options are for (:data:`NET_PARTS` names).
+        features: the CPU's features (:data:`synthcap.host.FEATURES` names; None:
+            :func:`synthcap.host.cpu_features`).
+        refuse_slow: also refuse an option slower than the plain nets here (module docstring).
+
+    Raises:
+        ConfigError: (one line: the option and why) an unknown option, a combination that does
+            not go together, an option for another device, or (``refuse_slow``) a slower one.
+    """
     unknown = [o for o in options if o not in SPEED_OPTIONS + LOSSY_OPTIONS]
     if unknown:
         raise ConfigError(f"unknown speed options {unknown}; choose from {', '.join(SPEED_OPTIONS + LOSSY_OPTIONS)}")
@@ -196,12 +212,25 @@ def check_speed_options(nets, options: Sequence[str], parts: Collection[str] = N
 
 def speed_up(nets, options: Sequence[str], parts: Collection[str] = NET_PARTS, features: Collection[str] | None = None,
              refuse_slow: bool = True):
-    """``nets`` (:class:`~synthcap.predict.pipeline.PipelineNets`) with ``options`` applied to
-    the nets named in ``parts`` (new modules; the originals, and the nets not named, are left
-    as they are: e.g. the convnet a :class:`~synthcap.predict.vision_process.VisionProcess` runs).
-    Checked first (:func:`check_speed_options`, with ``features``); ``refuse_slow=False``
-    applies an option this machine would run slower anyway (only the unknown and the
-    incompatible are refused: to time it, as ``scripts/bench_infer.py`` does, or test its numbers)."""
+    """The nets with speed options applied (new modules; the originals, and the nets not
+    named, are left as they are: e.g. the convnet a
+    :class:`~synthcap.predict.vision_process.VisionProcess` runs).
+
+    Args:
+        nets: the :class:`~synthcap.predict.pipeline.PipelineNets`.
+        options: speed option names, checked first by :func:`check_speed_options`.
+        parts: the nets to convert (:data:`NET_PARTS` names).
+        features: the CPU's features for the check (None: this machine's).
+        refuse_slow: False applies an option this machine would run slower anyway (only the
+            unknown and the incompatible are refused: to time it, as ``scripts/bench_infer.py``
+            does, or test its numbers).
+
+    Returns:
+        A copy of ``nets`` with the converted modules.
+
+    Raises:
+        ConfigError: an option :func:`check_speed_options` refuses.
+    """
     check_speed_options(nets, options, parts, features, refuse_slow)
     out = dataclasses.replace(nets)
     trace = "jit_freeze" in options or "optimize_for_inference" in options

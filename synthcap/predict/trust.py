@@ -51,7 +51,16 @@ class RowTrust:
         self.vision_window, self.imu_window = LookbackTrust(lookback), LookbackTrust(lookback)
 
     def imu(self, orientation: np.ndarray, valid: np.ndarray, lstm: bool) -> dict[str, JointTrust]:
-        """``Solved IMU`` (with a solve) and ``IMU-LSTM`` (``lstm``) trust of ``(K, 13, .)`` frames."""
+        """The IMU rows' trust of K frames.
+
+        Args:
+            orientation: ``(K, 13, 4)`` wxyz IMU orientations (NaN where a sensor gave none).
+            valid: ``(K, 13)`` bool, the sensors that gave a reading.
+            lstm: also the IMU LSTM's trust (over its look-back).
+
+        Returns:
+            ``Solved IMU`` (with a solve) and ``IMU-LSTM`` (with ``lstm``) -> ``(K, J)`` :class:`JointTrust`.
+        """
         out: dict[str, JointTrust] = {}
         if self.solve is not None:
             out[SOLVED_IMU] = self.solve.trust(orientation, valid).joints(self.index)
@@ -62,8 +71,16 @@ class RowTrust:
         return out
 
     def vision(self, support: np.ndarray, lstm: bool) -> dict[str, JointTrust]:
-        """``PVH`` and ``PVH-LSTM`` (``lstm``) trust of the convnet's joints whose hull support
-        (:func:`~synthcap.vision.hull_support.hull_support`) is ``support (K, J)``."""
+        """The vision rows' trust of K frames.
+
+        Args:
+            support: ``(K, J)`` hull support of the convnet's joints
+                (:func:`~synthcap.vision.hull_support.hull_support`).
+            lstm: also the vision LSTM's trust (over its look-back).
+
+        Returns:
+            ``PVH`` and (with ``lstm``) ``PVH-LSTM`` -> ``(K, J)`` :class:`JointTrust`.
+        """
         out = {PVH: vision_trust(support)}
         if lstm:
             out[PVH_LSTM] = self.vision_window.push(out[PVH])
@@ -71,7 +88,15 @@ class RowTrust:
 
     @staticmethod
     def fused(rows: dict[str, object], trust: dict[str, JointTrust]) -> dict[str, JointTrust]:
-        """The fusions' trust, given every row's ``(K, J, 3)`` joints and the LSTMs' trust."""
+        """The fusions' trust.
+
+        Args:
+            rows: row -> ``(K, J, 3)`` joints (metres; numpy or torch).
+            trust: row -> ``(K, J)`` trust, the two LSTMs' at least.
+
+        Returns:
+            Each fusion row present in ``rows`` -> ``(K, J)`` trust; empty without both LSTMs.
+        """
         if PVH_LSTM not in trust or IMU_LSTM not in trust:
             return {}
         streams = [_numpy(rows[PVH_LSTM]), _numpy(rows[IMU_LSTM])]

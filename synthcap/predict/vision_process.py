@@ -44,7 +44,14 @@ def worker_parts(imu: bool) -> tuple[str, ...]:
 
 def parts_left_here(imu: bool) -> tuple[str, ...]:
     """The pipeline nets the main process still runs beside a :class:`VisionProcess`: the ones
-    to give :func:`~synthcap.predict.speed.speed_up` there (the worker applies its own)."""
+    to give :func:`~synthcap.predict.speed.speed_up` there (the worker applies its own).
+
+    Args:
+        imu: the worker runs the IMU LSTM too (``--imu-in-worker``).
+
+    Returns:
+        :data:`~synthcap.predict.speed.NET_PARTS` names not run by the worker.
+    """
     return tuple(k for k in NET_PARTS if k not in worker_parts(imu))
 
 
@@ -144,8 +151,17 @@ class VisionProcess:
         self._conn.send(("reset", solve_args if self.runs_imu else None))
 
     def send(self, volume: torch.Tensor, readings: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> None:
-        """Queue one frame: its volume ``(C, G, G, G)`` (the convnet's channels) and, with
-        ``imu``, its IMU readings (orientation ``(13, 4)``, acceleration ``(13, 3)``, valid ``(13,)``)."""
+        """Queue one frame for the worker.
+
+        Args:
+            volume: ``(C, G, G, G)`` PVH occupancy in [0, 1] (the convnet's channels).
+            readings: with ``imu``, the frame's ``(orientation (13, 4) wxyz, acceleration
+                (13, 3) m/s^2 sensor frame, valid (13,) bool)``; None otherwise.
+
+        Raises:
+            InputFormatError: a volume of another shape.
+            ConfigError: no ``readings`` when the worker runs the IMU branch.
+        """
         if tuple(volume.shape) != self.volume_shape:
             raise InputFormatError(f"vision process: expected a {self.volume_shape} volume (the convnet's channels and "
                                    f"grid), got {tuple(volume.shape)}")
