@@ -27,7 +27,7 @@ def _int_list(text: str) -> tuple[int, ...]:
 
 
 def add_evaluate_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``evaluate`` subcommand (sets ``func``)."""
+    """Add the ``evaluate`` subcommand (sets ``func``) to ``subparsers``; returns its parser."""
     p = subparsers.add_parser(
         "evaluate",
         help="evaluate Tri-CPM and stored predictions on a folder of takes, or a checkpoint on TotalCapture: "

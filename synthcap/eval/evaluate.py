@@ -75,29 +75,46 @@ class EvalConfig:
 
 
 def tri_cpm_config(config: EvalConfig) -> TriCpmConfig:
-    """The Tri-CPM settings of an evaluation config."""
+    """The Tri-CPM settings (joint set, detector, seed, triangulation) of the evaluation ``config``."""
     return TriCpmConfig(config.joint_set, config.detector, config.seed, config.triangulation)
 
 
 def take_detections(take: Take, config: EvalConfig | TriCpmConfig) -> Iterator[Detections2D]:
-    """:func:`synthcap.baselines.tri_cpm.take_detections` with an evaluation config."""
+    """:func:`synthcap.baselines.tri_cpm.take_detections` of ``take`` with ``config`` (an
+    evaluation config is turned into its :func:`tri_cpm_config`): one
+    :class:`~synthcap.vision.detector2d.Detections2D` per frame, in the take's pixels."""
     return tri_cpm.take_detections(take, config if isinstance(config, TriCpmConfig) else tri_cpm_config(config))
 
 
 def tri_cpm_predictions(take: Take, config: EvalConfig | TriCpmConfig) -> np.ndarray:
-    """:func:`synthcap.baselines.tri_cpm.tri_cpm_predictions` with an evaluation config."""
+    """:func:`synthcap.baselines.tri_cpm.tri_cpm_predictions` of ``take`` with ``config`` (an
+    evaluation config is turned into its :func:`tri_cpm_config`): ``(T, J, 3)`` world metres,
+    NaN where a joint was not triangulated."""
     return tri_cpm.tri_cpm_predictions(take, config if isinstance(config, TriCpmConfig) else tri_cpm_config(config))
 
 
 def load_predictions(path: Path, take: Take, joint_set: str) -> np.ndarray:
-    """The ``(T, J, 3)`` predictions of ``take`` in a predictions ``.npz`` file."""
+    """The ``(T, J, 3)`` predictions (world metres, ``joint_set``) of ``take`` in the predictions
+    ``.npz`` file ``path`` (:func:`load_trusted_predictions` without the trust)."""
     return load_trusted_predictions(path, take, joint_set)[0]
 
 
 def load_trusted_predictions(path: Path, take: Take, joint_set: str) -> tuple[np.ndarray, JointTrust]:
-    """The ``(T, J, 3)`` predictions of ``take`` in a predictions ``.npz`` file and their
-    trust (the file's ``<take>/valid`` and ``<take>/confidence``; without them: trusted
-    wherever estimated). InputFormatError naming the file for anything else."""
+    """The predictions of one take in a predictions ``.npz`` file, and their trust.
+
+    Args:
+        path: the ``.npz`` (take name -> ``(T, J, 3)`` or ``(T, 21, 3)`` metres; optional
+            ``<take>/valid`` bool and ``<take>/confidence`` in [0, 1], ``(T, J)``).
+        take: the take (its name and frame count T).
+        joint_set: the evaluated joints (a TC21 array is cut down to them).
+
+    Returns:
+        ``(pred, trust)``: ``(T, J, 3)`` float64 world metres and the ``(T, J)``
+        :class:`~synthcap.validity.JointTrust` (without trust arrays: trusted wherever estimated).
+
+    Raises:
+        InputFormatError: (naming the file) no array for the take, a wrong shape or dtype, bad trust arrays.
+    """
     name, J = take.info.name, len(JOINT_SETS[joint_set])
     with NpzArrays(path, "predictions file") as data:
         if name not in data:
@@ -168,8 +185,15 @@ def _methods(config: EvalConfig) -> dict[str, Method]:
 
 
 def trusted_frames(trust: JointTrust, root: int = ROOT_INDEX) -> np.ndarray:
-    """``(T, J)`` joint-frames whose root-relative error rests on trusted estimates: the joint
-    and the root both trusted."""
+    """Joint-frames whose root-relative error rests on trusted estimates.
+
+    Args:
+        trust: the ``(T, J)`` trust of one method's estimates.
+        root: index of the root joint along J.
+
+    Returns:
+        ``(T, J)`` bool: the joint and the root both trusted.
+    """
     return trust.valid & trust.valid[:, root : root + 1]
 
 
@@ -178,8 +202,17 @@ def _masked(errors: JointErrors, keep: np.ndarray) -> JointErrors:
 
 
 def evaluate_take(take: Take, config: EvalConfig, evaluation: Evaluation, figures: Path | None = None) -> None:
-    """Evaluate every method on one take, appending to ``evaluation``; with ``figures``
-    also write its per-frame plot and overlays there."""
+    """Evaluate every method on one take, appending to ``evaluation``.
+
+    Args:
+        take: the take (ground truth ``joints`` in world metres).
+        config: the methods (Tri-CPM, predictions files), joint set and unseen subjects.
+        evaluation: what the results are appended to.
+        figures: folder for the per-frame plot and overlays (None: none written).
+
+    Raises:
+        InputFormatError: nothing to evaluate, or a bad predictions file.
+    """
     info = take.info
     gt = np.asarray(take.joints)[:, joint_indices(config.joint_set)]
     names = JOINT_SETS[config.joint_set]
@@ -199,7 +232,20 @@ def evaluate_take(take: Take, config: EvalConfig, evaluation: Evaluation, figure
 
 
 def write_take_figures(take: Take, evaluation: Evaluation, config: EvalConfig, folder: Path) -> list[Path]:
-    """The take's per-frame error plot and its overlays in view ``config.overlay_view``."""
+    """The take's per-frame error plot and its overlays in view ``config.overlay_view``.
+
+    Args:
+        take: the evaluated take.
+        evaluation: holds the take's results and predictions.
+        config: overlay frames, view and crop.
+        folder: written under ``folder/plots`` and ``folder/overlays``.
+
+    Returns:
+        The PNG files written.
+
+    Raises:
+        InputFormatError: the overlay view is not one of the take's views.
+    """
     name = take.info.name
     mine = [r for r in evaluation.results if r.take == name]
     written = [plot_per_frame_errors({r.method: r.errors.per_frame() for r in mine}, folder / "plots" / f"{name}.png",
@@ -228,6 +274,19 @@ def evaluate_folder(folder: str | Path, out: str | Path, config: EvalConfig = Ev
     ``overlays/<take>_f<frame>_v<view>.png`` and ``predictions/<method>.npz`` (with the
     trust arrays); ``table.md`` also holds the MPJPE on trusted joint-frames and the coverage
     (``trusted_table.csv``, ``coverage.csv``).
+
+    Args:
+        folder: a generated folder of take files, one ``.h5`` take or a list of them
+            (:func:`~synthcap.data.hdf5_take.take_paths`).
+        out: the output folder (made).
+        config: what to evaluate and how.
+        progress: called with each take's name before it is evaluated.
+
+    Returns:
+        The :class:`Evaluation`.
+
+    Raises:
+        InputFormatError: no takes, a bad take or predictions file, nothing to evaluate.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -257,7 +316,15 @@ def _finite(x: float) -> float | None:
 
 
 def write_tables(evaluation: Evaluation, out: Path) -> dict[str, Path]:
-    """The tables, CSVs and ``summary.json`` of :func:`evaluate_folder` under ``out``."""
+    """Write the tables, CSVs and ``summary.json`` of :func:`evaluate_folder`.
+
+    Args:
+        evaluation: the results.
+        out: the output folder.
+
+    Returns:
+        File name -> path written.
+    """
     names = JOINT_SETS[evaluation.joint_set]
     table = results_table(evaluation.results)
     trusted = results_table(evaluation.trusted_results)

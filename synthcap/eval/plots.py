@@ -25,13 +25,20 @@ BONE_THICKNESS = 2
 
 
 def method_colour(k: int) -> tuple[int, int, int]:
-    """RGB colour of the k-th estimate (ground truth has GT_COLOUR)."""
+    """RGB colour (0-255) of the ``k``-th estimate, cycling METHOD_COLOURS (ground truth has GT_COLOUR)."""
     return METHOD_COLOURS[k % len(METHOD_COLOURS)]
 
 
 def joint_set_bones(joint_set: str = "tc17") -> list[tuple[int, int]]:
-    """Bones ``(child, parent)`` as indices into the set: each joint's nearest TC21
-    ancestor that belongs to the set."""
+    """The bones of a joint set drawn as a skeleton.
+
+    Args:
+        joint_set: a :data:`~synthcap.motion.joint_sets.JOINT_SETS` name.
+
+    Returns:
+        ``(child, parent)`` index pairs into the set: each joint's nearest TC21 ancestor that
+        belongs to the set (the root has none).
+    """
     names = JOINT_SETS[joint_set]
     bones = []
     for c, name in enumerate(names):
@@ -55,8 +62,19 @@ def _as_rgb(image: np.ndarray) -> np.ndarray:
 
 def draw_skeleton(image: np.ndarray, pixels: np.ndarray, bones: Sequence[tuple[int, int]], colour: tuple[int, int, int],
                   drawn: np.ndarray | None = None, thickness: int = BONE_THICKNESS) -> np.ndarray:
-    """Draw joints ``pixels (J, 2)`` and their bones on ``image`` (RGB uint8, in place);
-    joints with non-finite pixels or ``drawn`` False are skipped."""
+    """Draw joints and their bones on ``image`` in place.
+
+    Args:
+        image: ``(H, W, 3)`` uint8 RGB, drawn on.
+        pixels: ``(J, 2)`` px (u right, v down); joints with non-finite pixels are skipped.
+        bones: ``(child, parent)`` index pairs (:func:`joint_set_bones`).
+        colour: RGB 0-255.
+        drawn: ``(J,)`` bool, False skips a joint (None: all finite ones).
+        thickness: line thickness in px (the joint dots grow with it).
+
+    Returns:
+        ``image``.
+    """
     ok = np.isfinite(pixels).all(-1) if drawn is None else drawn & np.isfinite(pixels).all(-1)
     pts = np.round(np.where(ok[:, None], pixels, 0)).astype(np.int64)
     for c, p in bones:
@@ -74,9 +92,23 @@ def overlay_skeletons(image: np.ndarray, camera: Camera, skeletons: Mapping[str,
     colour, in the given order (draw the ground truth first: later skeletons are drawn
     thinner, on top). Default colours: ``"GT"`` in GT_COLOUR, the others METHOD_COLOURS in order.
 
-    ``crop_margin``: crop to the box around every projected joint, enlarged by this
-    fraction of its height on each side, and scale the crop to ``out_height`` rows
-    (skeletons are drawn after scaling, so lines stay sharp). None: the full image.
+    Args:
+        image: ``(H, W, 3)`` uint8 RGB or an ``(H, W)`` matte in [0, 1], of ``camera``'s size.
+        camera: the view's calibrated camera (``x_cam = R x_world + t``).
+        skeletons: name -> ``(J, 3)`` joints of ``joint_set``, world metres (NaN joints skipped).
+        joint_set: the skeletons' joints.
+        colours: name -> RGB 0-255 (default as above).
+        legend: write the names in the top-left corner.
+        crop_margin: crop to the box around every projected joint, enlarged by this
+            fraction of its height on each side, and scale the crop to ``out_height`` rows
+            (skeletons are drawn after scaling, so lines stay sharp). None: the full image.
+        out_height: rows of the scaled crop, px.
+
+    Returns:
+        ``(H', W', 3)`` uint8 RGB.
+
+    Raises:
+        InputFormatError: an image not of the camera's size or kind, or a skeleton not ``(J, 3)``.
     """
     out = _as_rgb(image)
     if out.shape[:2] != (camera.height, camera.width):
@@ -134,6 +166,8 @@ def _crop(image: np.ndarray, projected: dict, margin: float, out_height: int) ->
 
 
 def save_rgb_png(path: str | Path, image: np.ndarray) -> Path:
+    """Write an ``(H, W, 3)`` uint8 RGB ``image`` as the PNG ``path`` (its folder is made);
+    returns ``path``; OSError when OpenCV cannot write it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(str(path), cv2.cvtColor(image, cv2.COLOR_RGB2BGR)):
@@ -144,7 +178,17 @@ def save_rgb_png(path: str | Path, image: np.ndarray) -> Path:
 def plot_per_frame_errors(errors: Mapping[str, np.ndarray], path: str | Path, title: str = "", fps: float | None = None) -> Path:
     """Fig. 10: per-frame MPJPE (mm) of several methods over a take, one line each, PNG.
 
-    ``errors``: method -> ``(T,)`` mm (NaN frames are gaps). ``fps`` given: x axis in seconds.
+    Args:
+        errors: method -> ``(T,)`` MPJPE per frame, mm (NaN frames are gaps).
+        path: the PNG written (its folder is made).
+        title: the figure title.
+        fps: frame rate in Hz; given, the x axis is in seconds, else in frames.
+
+    Returns:
+        ``path``.
+
+    Raises:
+        InputFormatError: no methods.
     """
     import matplotlib  # deferred: matplotlib is heavy
 

@@ -87,7 +87,7 @@ def _imu_rows(chosen: tuple[str, ...], asked: bool, blind: list[str], log: Calla
 
 
 def add_predict_rows_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``predict-rows`` subcommand (sets ``func``)."""
+    """Add the ``predict-rows`` subcommand (sets ``func``) to ``subparsers``; returns its parser."""
     p = subparsers.add_parser(
         "predict-rows", help="predict a checkpoint's evaluation rows over a folder of takes, a take at a time",
         description="The rows a stage checkpoint gives (PVH, PVH-LSTM, Solved IMU, IMU-LSTM, Averaged fusion, "

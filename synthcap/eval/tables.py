@@ -40,7 +40,8 @@ class Table:
             raise InputFormatError(f"Table: values have shape {np.shape(self.values)}, expected {(len(self.rows), len(self.columns))}")
 
     def to_markdown(self, decimals: int = 1) -> str:
-        """GitHub Markdown: header, alignment row (numbers right-aligned), one line per row."""
+        """GitHub Markdown: header, alignment row (numbers right-aligned), one line per row,
+        ``decimals`` digits after the point, ``-`` for an empty cell."""
         lines = ["| " + " | ".join((self.row_label,) + self.columns) + " |",
                  "|" + "---|" + "---:|" * len(self.columns)]
         for name, vals in zip(self.rows, self.values):
@@ -49,7 +50,7 @@ class Table:
         return "\n".join(lines) + "\n"
 
     def to_csv(self, decimals: int = 1) -> str:
-        """CSV with a header row; empty cells empty."""
+        """CSV with a header row, ``decimals`` digits after the point; empty cells empty."""
         buf = io.StringIO()
         writer = csv.writer(buf, lineterminator="\n")
         writer.writerow((self.row_label,) + self.columns)
@@ -63,7 +64,7 @@ def _fmt(value: float, decimals: int, empty: str) -> str:
 
 
 def sequence_label(name: str) -> str:
-    """Column label of a take's sequence: ``walking2`` -> ``W2`` (TotalCapture), else as is."""
+    """Column label of a take's sequence ``name``: ``walking2`` -> ``W2`` (TotalCapture), else as is."""
     return TOTALCAPTURE_SEQUENCES.get(name.lower(), name)
 
 
@@ -76,9 +77,20 @@ def _ordered(values: Sequence[str], preferred: Sequence[str] | None) -> list[str
 
 def results_table(results: Sequence[TakeResult], sequences: Sequence[str] | None = None,
                   methods: Sequence[str] | None = None, splits: Sequence[str] = SPLITS) -> Table:
-    """Table 5 / 6 layout (see the module docstring). ``sequences`` / ``methods`` fix the
-    column / row order (others follow in first-seen order); a split with no result is
-    left out."""
+    """Pooled MPJPE in the Table 5 / 6 layout (see the module docstring).
+
+    Args:
+        results: per-take results (errors in mm).
+        sequences: column order of the sequences (others follow in first-seen order).
+        methods: row order of the methods (others follow in first-seen order).
+        splits: the subject splits, in column order (a split with no result is left out).
+
+    Returns:
+        The :class:`Table`: a row per method, a column per (split, sequence) and ``Mean``, mm.
+
+    Raises:
+        InputFormatError: no results, or a split not in ``splits``.
+    """
     if not results:
         raise InputFormatError("results_table: no results to tabulate")
     bad = {r.split for r in results} - set(splits)
@@ -96,7 +108,8 @@ def results_table(results: Sequence[TakeResult], sequences: Sequence[str] | None
 
 
 def per_joint_table(results: Sequence[TakeResult], joint_names: Sequence[str], methods: Sequence[str] | None = None) -> Table:
-    """Rows = methods, columns = joints (pooled MPJPE mm per joint) and the mean."""
+    """Pooled MPJPE (mm) per joint: a row per method of ``results`` (in ``methods`` order first,
+    then first-seen), a column per name of ``joint_names`` (the results' J joints) and ``Mean``."""
     rows = _ordered([r.method for r in results], methods)
     values = []
     for m in rows:
@@ -107,9 +120,18 @@ def per_joint_table(results: Sequence[TakeResult], joint_names: Sequence[str], m
 
 def per_take_csv(results: Sequence[TakeResult], decimals: int = 1, trusted: Sequence[TakeResult] | None = None,
                  flagged: Sequence[TakeResult] | None = None) -> str:
-    """Long-form CSV: one line per (method, take) with MPJPE, frame counts and coverage (the
-    share of joint-frames estimated); with ``trusted`` / ``flagged`` (the same results masked
-    to the trusted / untrusted joint-frames) also the trusted share and the MPJPE of each."""
+    """Long-form CSV: one line per (method, take) with MPJPE, frame counts and coverage.
+
+    Args:
+        results: per-take results.
+        decimals: digits after the point of the MPJPE columns (mm).
+        trusted: the same results, in order, masked to the trusted joint-frames; given, the
+            CSV also has the trusted share and the trusted MPJPE.
+        flagged: the same results masked to the untrusted joint-frames (their MPJPE).
+
+    Returns:
+        The CSV text (coverage: the share 0-1 of joint-frames estimated).
+    """
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     head = ["method", "take", "subject", "split", "sequence", "mpjpe_mm", "frames", "excluded_frames", "coverage"]

@@ -24,8 +24,16 @@ from synthcap.validity import JointTrust, over_lookback
 
 
 def lookback_outputs(model, features, batch: int = 256):
-    """``model`` (a :class:`~synthcap.models.temporal.JointLSTM`) over the look-back window
-    ending at every frame of ``features`` ``(T, D)`` -> ``(T, J, 3)`` (shorter windows at the start)."""
+    """An LSTM over the look-back window ending at every frame (shorter windows at the start).
+
+    Args:
+        model: a :class:`~synthcap.models.temporal.JointLSTM` (its ``config.lookback`` f frames).
+        features: ``(T, D)`` float tensor, the per-frame inputs.
+        batch: windows per forward call.
+
+    Returns:
+        ``(T, J, 3)`` tensor, the model's joints (root-relative metres) of each frame.
+    """
     import torch  # deferred: torch is heavy (predict-rows' parser imports this module)
 
     f, t_all = model.config.lookback, len(features)
@@ -55,7 +63,7 @@ def is_tri_cpm_lstm(checkpoint: str | Path) -> bool:
 
 def load_tri_cpm_lstm(checkpoint: str | Path):
     """The Tri-CPM-LSTM network of ``checkpoint``; InputFormatError for any other checkpoint."""
-    from synthcap.models.checkpoint import load_model
+    from synthcap.models.checkpoint import load_model  # deferred: torch is heavy
 
     if not is_tri_cpm_lstm(checkpoint):
         meta = _meta(checkpoint)
@@ -71,12 +79,22 @@ def tri_cpm_lstm_predictions(take, model) -> np.ndarray:
 
 
 def tri_cpm_lstm_trusted(take, model) -> tuple[np.ndarray, JointTrust]:
-    """:func:`tri_cpm_lstm_predictions` and their ``(T, J)`` trust: a joint is valid where
-    Tri-CPM triangulated it and the root in every frame of the look-back window. The Tri-CPM
-    input is re-simulated with the detector the model was trained on (``[data]
-    tri_cpm_detector``; the take's own when that was empty)."""
+    """:func:`tri_cpm_lstm_predictions` and their trust: a joint is valid where Tri-CPM
+    triangulated it and the root in every frame of the look-back window. The Tri-CPM input is
+    re-simulated with the detector the model was trained on (``[data] tri_cpm_detector``; the
+    take's own when that was empty).
+
+    Args:
+        take: a take with cameras (its detections are re-simulated).
+        model: a Tri-CPM-LSTM (:func:`load_tri_cpm_lstm`).
+
+    Returns:
+        ``(joints, trust)``: ``(T, J, 3)`` world metres and the ``(T, J)``
+        :class:`~synthcap.validity.JointTrust`.
+    """
     import torch  # deferred: torch is heavy (predict-rows' parser imports this module)
 
+    # deferred: mujoco and cv2 are heavy (the baselines load them)
     from synthcap.baselines.tri_cpm import TriCpmConfig, tri_cpm_predictions, tri_cpm_stream
 
     data = model.checkpoint["config"]["data"]

@@ -30,14 +30,7 @@ SOLVE_METHODS = ("full", "orientation")  # synthcap.solve.take_solve.METHODS (no
 
 
 def add_infer_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``infer`` subcommand (sets ``func``).
-
-    Args:
-        subparsers: the CLI's subcommand table (``ArgumentParser.add_subparsers()``).
-
-    Returns:
-        The new subcommand's parser.
-    """
+    """Add the ``infer`` subcommand (sets ``func``) to ``subparsers``; returns its parser."""
     p = subparsers.add_parser(
         "infer", help="run the fusion pipeline frame by frame over takes and write the estimated joints",
         description="Streams every frame of every take through the pipeline of the checkpoints: the PVH from "

@@ -19,7 +19,7 @@ from synthcap.sweep.spec import load_spec
 
 
 def add_engine_arguments(p: argparse.ArgumentParser) -> None:
-    """``--ray``, ``--processes``, ``--cpus``: shared by ``sweep`` and ``generate --ray``."""
+    """Add ``--ray``, ``--processes``, ``--cpus`` to the parser ``p`` (shared by ``sweep`` and ``generate --ray``)."""
     p.add_argument("--ray", default=None, metavar="auto|ADDRESS", help="run on an existing Ray cluster: 'auto' (the one "
                    "this machine joined with 'ray start') or its address (HOST:PORT, ray://HOST:PORT); default: a local "
                    "Ray instance on this machine")
@@ -34,7 +34,7 @@ def engine_from_args(args: argparse.Namespace):
 
 
 def add_sweep_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``sweep`` subcommand (sets ``func``)."""
+    """Add the ``sweep`` subcommand (sets ``func``) to ``subparsers``; returns its parser."""
     p = subparsers.add_parser(
         "sweep", help="run a sweep (one or two axes x seeds) of generate -> predict -> evaluate (or retrain) cells "
         "on Ray: CSV, paper-layout tables, plots",

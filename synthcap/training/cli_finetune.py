@@ -15,7 +15,7 @@ from synthcap.training.finetune import FinetuneConfig, run_finetune
 
 
 def add_finetune_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``finetune`` subcommand (sets ``func``)."""
+    """Add the ``finetune`` subcommand (sets ``func``) to ``subparsers``; returns its parser."""
     p = subparsers.add_parser(
         "finetune",
         help="fine-tune a synthetic-pretrained stage on the TotalCapture train split (or train it from scratch)",

@@ -17,6 +17,7 @@ from synthcap.training.trainer import checkpoint_path
 
 
 def add_train_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``train`` subcommand (sets ``func``) to ``subparsers``; returns its parser."""
     p = subparsers.add_parser(
         "train",
         help="train one stage of the fusion model from a stage config (TOML)",
