@@ -86,6 +86,8 @@ def _csv(text: str) -> tuple[str, ...]:
 
 
 def run_totalcapture(args: argparse.Namespace) -> int:
+    """``synthcap evaluate --dataset totalcapture`` with the parsed ``args``; returns 0 (ConfigError
+    for folder-mode options or a missing ``--root`` / ``--checkpoint``)."""
     # deferred: h5py, cv2 and mujoco are heavy (keeps the CLI parser light)
     from synthcap.eval.totalcapture_eval import TotalCaptureEvalConfig, evaluate_totalcapture
 
@@ -116,6 +118,8 @@ def _triangulation(args: argparse.Namespace):
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
+    """``synthcap evaluate`` with the parsed ``args`` (folder mode, or :func:`run_totalcapture`);
+    returns 0 (ConfigError for options of the other mode, duplicate method names or no takes)."""
     from synthcap.eval.evaluate import TRI_CPM, EvalConfig, evaluate_folder  # deferred: h5py, cv2, mujoco are heavy
 
     if args.dataset == "totalcapture":

@@ -24,16 +24,32 @@ from synthcap.eval.tri_cpm_lstm import TRI_CPM_LSTM, is_tri_cpm_lstm, load_tri_c
 
 def predict_rows(takes, checkpoint: str | Path, rows: Sequence[str] | None = None,
                  progress: Callable[[str], None] | None = None, log: Callable[[str], None] = print) -> dict[str, dict]:
-    """``row -> take name -> (T, J, 3)`` world metres for every take of ``takes`` (``progress``:
-    called with each take's name; ``log``: the line on rows left out)."""
+    """``row -> take name -> (T, J, 3)`` world metres for every take of ``takes`` (the first
+    half of :func:`predict_trusted_rows`, whose arguments these are)."""
     return predict_trusted_rows(takes, checkpoint, rows, progress, log)[0]
 
 
 def predict_trusted_rows(takes, checkpoint: str | Path, rows: Sequence[str] | None = None,
                          progress: Callable[[str], None] | None = None,
                          log: Callable[[str], None] = print) -> tuple[dict[str, dict], dict[str, dict]]:
-    """:func:`predict_rows` and ``row -> take name -> (T, J)`` :class:`~synthcap.validity.JointTrust`
-    (:mod:`synthcap.predict.trust`; Tri-CPM-LSTM: :func:`~synthcap.eval.tri_cpm_lstm.tri_cpm_lstm_trusted`)."""
+    """A checkpoint's rows over takes, each take predicted whole, and their trust.
+
+    Args:
+        takes: a folder of take files, one take or a list (:func:`~synthcap.data.hdf5_take.take_paths`).
+        checkpoint: a stage checkpoint, or a Tri-CPM-LSTM one (row ``Tri-CPM-LSTM``).
+        rows: the rows (None: all it gives; takes without cameras keep the IMU rows).
+        progress: called with each take's name.
+        log: called with the line on rows left out.
+
+    Returns:
+        ``(joints, trust)``: row -> take name -> ``(T, J, 3)`` world metres, and row -> take
+        name -> ``(T, J)`` :class:`~synthcap.validity.JointTrust` (:mod:`synthcap.predict.trust`;
+        Tri-CPM-LSTM: :func:`~synthcap.eval.tri_cpm_lstm.tri_cpm_lstm_trusted`).
+
+    Raises:
+        ConfigError: rows the checkpoint or the takes (no video) cannot give.
+        InputFormatError: a bad checkpoint or take file.
+    """
     # deferred: h5py and torch (the predict package) are heavy (keeps the CLI parser light)
     from synthcap.data.hdf5_take import open_take, take_paths
     from synthcap.eval.totalcapture_eval import imu_only_takes
@@ -103,6 +119,7 @@ def add_predict_rows_parser(subparsers: argparse._SubParsersAction) -> argparse.
 
 
 def run_predict_rows(args: argparse.Namespace) -> int:
+    """``synthcap predict-rows`` with the parsed ``args``: write the rows' predictions files; returns 0."""
     # deferred: torch is heavy (keeps the CLI parser light)
     from synthcap.predict.cli_infer import output_paths
     from synthcap.predict.pipeline import write_predictions

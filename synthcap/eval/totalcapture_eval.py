@@ -86,9 +86,20 @@ class TotalCaptureEvalConfig:
 
 
 def load_pipeline(checkpoint: str | Path, joint_set: str, rows: tuple[str, ...] = (), device: str = "cpu"):
-    """The checkpoint's :class:`~synthcap.predict.pipeline.PosePipeline` and the rows to evaluate
-    (``rows``, default all it gives); ConfigError, before any import, if it cannot give them in
-    ``joint_set``."""
+    """The checkpoint's :class:`~synthcap.predict.pipeline.PosePipeline` and the rows to evaluate.
+
+    Args:
+        checkpoint: a stage checkpoint (its ``[inputs]`` give the upstream ones).
+        joint_set: the evaluated joint set (the pipeline's own or ``tc21`` is accepted).
+        rows: the rows to evaluate (default: all it gives).
+        device: where the nets run.
+
+    Returns:
+        ``(pipeline, rows)``.
+
+    Raises:
+        ConfigError: (before any import) a row it does not give, or another joint set.
+    """
     from synthcap.predict.pipeline import PosePipeline  # deferred: torch is heavy
 
     pipeline = PosePipeline.load(checkpoint, device=device)
@@ -104,8 +115,19 @@ def load_pipeline(checkpoint: str | Path, joint_set: str, rows: tuple[str, ...] 
 
 def predict_takes(pipeline, rows: tuple[str, ...], takes: list[Path], joint_set: str, out: Path,
                   log: Callable[[str], None] = print) -> dict[str, Path]:
-    """Predict every take with ``pipeline``; ``out/<row>.npz`` per row (one ``(T, J, 3)`` world
-    metre array of ``joint_set`` per take name). Returns row -> predictions file."""
+    """Predict every take with ``pipeline`` and write one predictions file per row.
+
+    Args:
+        pipeline: the loaded :class:`~synthcap.predict.pipeline.PosePipeline`.
+        rows: the rows to write.
+        takes: the take files.
+        joint_set: the joints written (cut from the pipeline's when they differ).
+        out: the folder of the ``<row>.npz`` files (take name -> ``(T, J, 3)`` world metres, with trust).
+        log: called with a line per take.
+
+    Returns:
+        Row -> predictions file.
+    """
     from synthcap.predict.pipeline import row_file_name, write_predictions  # deferred: torch is heavy
 
     select = joint_indices(joint_set) if pipeline.joint_set != joint_set else slice(None)
@@ -122,11 +144,20 @@ def predict_takes(pipeline, rows: tuple[str, ...], takes: list[Path], joint_set:
 
 
 def imported_detections(take) -> list | None:
-    """The 2D detections an imported TotalCapture take was given (one
-    :class:`~synthcap.vision.detector2d.Detections2D` per frame, in the take's pixels), or
-    None when it had none. Read again from the take's recorded source (``attrs["options"]
-    ["detections"]``) at the video frames of its alignment, scaled to its cameras as the
-    reader did for the semantic channel."""
+    """The 2D detections an imported TotalCapture take was given, read again from the take's
+    recorded source (``attrs["options"]["detections"]``) at the video frames of its alignment,
+    scaled to its cameras as the reader did for the semantic channel.
+
+    Args:
+        take: an open take (:class:`~synthcap.data.sample.Take`).
+
+    Returns:
+        One :class:`~synthcap.vision.detector2d.Detections2D` per frame (the take's pixels), or
+        None for a take that is not an imported TotalCapture one with detections.
+
+    Raises:
+        InputFormatError: the recorded detections or calibration file is missing or malformed.
+    """
     attrs = take.info.attrs
     source = (attrs.get("options") or {}).get("detections")
     if take.info.source != "totalcapture" or not source:
@@ -140,8 +171,17 @@ def imported_detections(take) -> list | None:
 
 
 def tri_cpm_real(take, joint_set: str, triangulation=None) -> np.ndarray | None:
-    """``(T, J, 3)`` Tri-CPM joints (world m; NaN where not triangulated or not detected, e.g.
-    tc16's Spine from OpenPose) from :func:`imported_detections`, or None without detections."""
+    """Tri-CPM of a real take from its :func:`imported_detections`.
+
+    Args:
+        take: an open imported TotalCapture take.
+        joint_set: the joints returned.
+        triangulation: the triangulation settings (None: the defaults).
+
+    Returns:
+        ``(T, J, 3)`` world metres, NaN where not triangulated or not detected (e.g. tc16's
+        Spine from OpenPose); None when the take has no detections.
+    """
     detections = imported_detections(take)
     if detections is None:
         return None
@@ -157,8 +197,17 @@ def tri_cpm_real(take, joint_set: str, triangulation=None) -> np.ndarray | None:
 
 
 def tri_cpm_file(takes: list[Path], joint_set: str, out: Path, triangulation=None) -> Path | None:
-    """Tri-CPM of every take from its 2D detections, as a predictions file ``out/Tri-CPM.npz``;
-    None when a take has no detections (then Tri-CPM is left out of the table)."""
+    """Tri-CPM of every take from its 2D detections, as one predictions file.
+
+    Args:
+        takes: the imported take files.
+        joint_set: the joints written.
+        out: the folder of ``Tri-CPM.npz`` (take name -> ``(T, J, 3)`` world metres).
+        triangulation: the triangulation settings (None: the defaults).
+
+    Returns:
+        The file written; None when a take has no detections (then Tri-CPM is left out of the table).
+    """
     from synthcap.predict.pipeline import row_file_name, write_predictions  # deferred: torch is heavy
 
     per_take = {}
@@ -174,7 +223,20 @@ def tri_cpm_file(takes: list[Path], joint_set: str, out: Path, triangulation=Non
 def evaluate_totalcapture(config: TotalCaptureEvalConfig, out: str | Path,
                           log: Callable[[str], None] = print) -> Evaluation:
     """Import, predict, evaluate and write the tables under ``out`` (see the module docstring):
-    everything :func:`~synthcap.eval.evaluate.evaluate_folder` writes, plus ``notes.txt``."""
+    everything :func:`~synthcap.eval.evaluate.evaluate_folder` writes, plus ``notes.txt``.
+
+    Args:
+        config: dataset root, checkpoint, protocol, import options, rows, Tri-CPM settings.
+        out: the output folder (made; the import cache defaults to ``out/cache``).
+        log: called with each progress line and note.
+
+    Returns:
+        The :class:`~synthcap.eval.evaluate.Evaluation`.
+
+    Raises:
+        ConfigError: rows the checkpoint or the data cannot give.
+        InputFormatError: a bad dataset file or checkpoint.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     protocol = config.protocol
@@ -211,7 +273,7 @@ def evaluate_totalcapture(config: TotalCaptureEvalConfig, out: str | Path,
 
 
 def imu_only_takes(takes: list[Path]) -> list[str]:
-    """Names of the take files without cameras (IMU-only sequences)."""
+    """Names of the take files of ``takes`` without cameras (IMU-only sequences)."""
     names = []
     for path in takes:
         with open_take(path) as take:

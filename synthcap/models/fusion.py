@@ -67,8 +67,8 @@ class AveragedFusion(nn.Module):
         self.joints = joints
 
     def forward(self, vision: torch.Tensor, imu: torch.Tensor) -> torch.Tensor:
-        """``(B, J, 3)`` mean of the two streams' ``(B, J, 3)`` joints (metres); InputFormatError
-        when the shapes differ or are not ``(B, J, 3)``."""
+        """``(B, J, 3)`` mean of the two streams' joints ``vision`` and ``imu`` (each ``(B, J, 3)``
+        metres); InputFormatError when the shapes differ or are not ``(B, J, 3)``."""
         _check_pair(vision, imu, self.joints)
         return 0.5 * (vision + imu)
 

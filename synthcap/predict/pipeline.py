@@ -846,5 +846,5 @@ def write_predictions(path: str | Path, per_take: dict[str, np.ndarray],
 
 
 def row_file_name(row: str) -> str:
-    """A file-name slug of a row name (``"Dense fusion"`` -> ``"dense_fusion"``)."""
+    """A file-name slug of the ``row`` name (``"Dense fusion"`` -> ``"dense_fusion"``)."""
     return "".join(c if c.isalnum() else "_" for c in row.lower()).strip("_")
