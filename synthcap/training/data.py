@@ -87,6 +87,7 @@ class PVHDataset(Dataset):
         return {key: value[0] for key, value in batch.items()} if single else batch
 
     def close(self) -> None:
+        """Close the PVH take files and the base dataset's."""
         for f in self._files.values():
             f.close()
         self._files = {}
@@ -94,8 +95,17 @@ class PVHDataset(Dataset):
 
 
 def take_arrays(source, fields: Sequence[str], joint_set: str = "tc17") -> tuple[list[str], dict[str, list[np.ndarray]]]:
-    """Every frame of every take of ``source``: take names and, per output key of
-    :class:`TakeDataset` (e.g. ``joints``, ``imu_orientation``), one array per take."""
+    """Every frame of every take of a source, as per-take arrays.
+
+    Args:
+        source: take files (:func:`~synthcap.data.hdf5_take.take_paths`).
+        fields: the :class:`TakeDataset` fields to read (e.g. ``imu_orientation``).
+        joint_set: the target joints.
+
+    Returns:
+        ``(take names, arrays)``: per output key of :class:`TakeDataset` (e.g. ``joints``
+        ``(T_k, J, 3)`` root-relative metres, ``imu_orientation`` ``(T_k, 13, 4)`` wxyz), one array per take.
+    """
     data = TakeDataset(source, fields=fields, window=1, joint_set=joint_set)
     batch = data[list(range(len(data)))]
     data.close()
@@ -106,8 +116,19 @@ def take_arrays(source, fields: Sequence[str], joint_set: str = "tc17") -> tuple
 
 
 def solved_imu_joints(solved_dir: str | Path, take_names: Sequence[str], frames: Sequence[int]) -> list[np.ndarray]:
-    """The IMU solve's per-frame joints of each take: ``solved_dir/<name>.npz`` key ``joints``
-    ``(T, J, 3)`` root-relative metres, T equal to the take's frames."""
+    """The IMU solve's per-frame joints of each take.
+
+    Args:
+        solved_dir: the folder of ``<name>.npz`` files (key ``joints``), as ``synthcap solve-imu`` writes.
+        take_names: the takes, in order.
+        frames: each take's frame count T.
+
+    Returns:
+        One ``(T, J, 3)`` float32 array per take, root-relative metres, NaN -> 0.
+
+    Raises:
+        InputFormatError: (naming the file) an unreadable file or a wrong shape.
+    """
     out = []
     for name, n in zip(take_names, frames):
         path = Path(solved_dir) / f"{name}.npz"
@@ -146,6 +167,7 @@ class StreamWindows(Dataset):
         return len(self.ends)
 
     def feature_dim(self, name: str) -> int:
+        """The per-frame size D of the stream ``name``."""
         return int(self.features[name].shape[1])
 
     def __getitem__(self, index) -> dict[str, torch.Tensor]:

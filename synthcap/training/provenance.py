@@ -34,8 +34,8 @@ INPUT_NAMES = tuple(f.name for f in dataclasses.fields(InputsConfig))
 
 
 def weights_digest(state_dict: dict[str, torch.Tensor]) -> str:
-    """A digest (16 hex digits) of a state dict's names, dtypes, shapes and values: equal
-    for bit-identical weights, independent of how the checkpoint file was pickled."""
+    """A digest (16 hex digits of SHA-256) of ``state_dict``'s names, dtypes, shapes and values:
+    equal for bit-identical weights, independent of how the checkpoint file was pickled."""
     h = hashlib.sha256()
     for name in sorted(state_dict):
         t = state_dict[name].detach().cpu().contiguous()
@@ -45,8 +45,8 @@ def weights_digest(state_dict: dict[str, torch.Tensor]) -> str:
 
 
 def state_digest(state: dict[str, Any]) -> str:
-    """The weights digest of a loaded checkpoint (recorded, or computed for checkpoints written
-    before digests were recorded)."""
+    """The weights digest of a loaded checkpoint dict ``state`` (recorded, or computed for
+    checkpoints written before digests were recorded)."""
     return state.get("weights_digest") or weights_digest(state["model"])
 
 
@@ -57,7 +57,8 @@ def checkpoint_digest(path: str | Path) -> str:
 
 
 def upstream_digests(inputs: Iterable[tuple[str, str]]) -> dict[str, str]:
-    """``[inputs]`` name -> weights digest of each (name, checkpoint path) that exists."""
+    """``[inputs]`` name -> weights digest of each ``(name, checkpoint path)`` of ``inputs``
+    whose file exists (the others are left out)."""
     return {name: checkpoint_digest(path) for name, path in inputs if path and Path(path).is_file()}
 
 
@@ -82,8 +83,9 @@ def _continuable(key: str, compared_inputs: Collection[str]) -> bool:
 
 
 def stored_config(state: dict[str, Any]) -> StageConfig:
-    """A checkpoint's stage config read back through the current config classes (fields added
-    since take their defaults, which keep the old behaviour); ConfigError if unreadable."""
+    """The stage config of a loaded checkpoint dict ``state``, read back through the current
+    config classes (fields added since take their defaults, which keep the old behaviour);
+    ConfigError if unreadable."""
     try:
         return stage_config_from_dict(stored_table(state.get("config", {})), "checkpoint config")
     except (KeyError, TypeError) as exc:

@@ -95,9 +95,17 @@ def _per_frame_pvh_joints(config: StageConfig, source: str, device: torch.device
 
 
 def tri_cpm_features(source, joint_set: str, detector: str = "") -> list[np.ndarray]:
-    """The Tri-CPM-LSTM input of every take of ``source``: root-relative Tri-CPM joints
-    ``(T_k, 3J)`` (:func:`synthcap.baselines.tri_cpm.tri_cpm_stream`) of detections re-simulated
-    with ``detector`` ("": each take's own), in the Dataset's take order."""
+    """The Tri-CPM-LSTM input of every take, in the Dataset's take order.
+
+    Args:
+        source: take files (:func:`~synthcap.data.hdf5_take.take_paths`).
+        joint_set: the triangulated joints (J).
+        detector: the detector preset the 2D detections are re-simulated with ("": each take's own).
+
+    Returns:
+        One ``(T_k, 3J)`` float32 array per take: root-relative Tri-CPM joints, metres
+        (:func:`synthcap.baselines.tri_cpm.tri_cpm_stream`).
+    """
     # deferred: mujoco is heavy (the baselines load it; training does not otherwise)
     from synthcap.baselines.tri_cpm import TriCpmConfig, tri_cpm_predictions, tri_cpm_stream
 
@@ -253,7 +261,8 @@ STAGE_BUILDERS: dict[str, Callable[[StageConfig, Placement], Task]] = {
 
 
 def stage_inputs(config: StageConfig) -> list[tuple[str, str]]:
-    """The ``[inputs]`` checkpoints (name, path) that ``config.stage`` reads."""
+    """The ``[inputs]`` checkpoints ``(name, path)`` that the stage of ``config`` reads (a
+    Tri-CPM-input stage reads no convnet)."""
     reads = {"pvh_net": (), "lstm_imu": (), "finetune": ("pvh_net", "lstm_vision", "lstm_imu", "fusion"),
              "lstm_vision": ("pvh_net",), "fusion": ("pvh_net", "lstm_vision", "lstm_imu")}[config.stage]
     if config.data.vision_input == "tri_cpm":
@@ -262,8 +271,16 @@ def stage_inputs(config: StageConfig) -> list[tuple[str, str]]:
 
 
 def fraction_task(task: Task, fraction: float, seed: int) -> tuple[Task, np.ndarray]:
-    """The task trained on :func:`~synthcap.datasets.totalcapture.protocol.select_fraction` of its
-    items (all of them at ``fraction`` 1); returns it and the kept item indices."""
+    """The task trained on a fraction of its items.
+
+    Args:
+        task: the stage's task.
+        fraction: the share of training items kept, in (0, 1] (1: all).
+        seed: the seed of :func:`~synthcap.datasets.totalcapture.protocol.select_fraction`.
+
+    Returns:
+        ``(task, kept item indices)``.
+    """
     keep = select_fraction(len(task.train), fraction, seed)
     if fraction >= 1.0:
         return task, keep
@@ -272,7 +289,7 @@ def fraction_task(task: Task, fraction: float, seed: int) -> tuple[Task, np.ndar
 
 def build_task(config: StageConfig, where: Placement | None = None) -> Task:
     """The :class:`Task` of ``config.stage`` (loads and freezes the upstream checkpoints), on
-    ``data.fraction`` of its training items."""
+    ``data.fraction`` of its training items, placed as ``where`` says (None: rank 0 on CPU)."""
     task = STAGE_BUILDERS[config.stage](config, where or Placement())
     task, _ = fraction_task(task, config.data.fraction, config.data.fraction_seed)
     return dataclasses.replace(task, upstream=upstream_digests(stage_inputs(config)))
@@ -280,11 +297,24 @@ def build_task(config: StageConfig, where: Placement | None = None) -> Task:
 
 def run_stage(config: StageConfig, resume: bool = True, steps: int | None = None, device: str = "auto",
               restart_stale: bool = False) -> dict[str, float]:
-    """Build, (resume,) train and checkpoint one stage; returns its metrics. Under torchrun, DDP.
-    ``steps``: stop after that many steps in total (the learning-rate schedule still spans
-    ``config.optim.steps``; ``synthcap train --steps`` changes the config instead).
-    ``restart_stale``: start over, instead of refusing, when the checkpoint was trained with
-    another config or on other upstream checkpoints."""
+    """Build, (resume,) train and checkpoint one stage. Under torchrun, DDP.
+
+    Args:
+        config: the stage config.
+        resume: continue ``out_dir``'s ``last.pt`` when there is one.
+        steps: stop after that many steps in total (the learning-rate schedule still spans
+            ``config.optim.steps``; ``synthcap train --steps`` changes the config instead).
+        device: ``"auto"``, ``"cpu"`` or ``"cuda"`` (:func:`~synthcap.training.trainer.placement`).
+        restart_stale: start over, instead of refusing, when the checkpoint was trained with
+            another config or on other upstream checkpoints.
+
+    Returns:
+        The final metrics (``train/loss`` m^2, ``train/mpjpe_mm``, ``val/mpjpe_mm`` mm, ...).
+
+    Raises:
+        StaleCheckpointError: the checkpoint is stale and not ``restart_stale``.
+        ConfigError: bad data, inputs or device.
+    """
     where = placement(device)
     trainer = Trainer(config, build_task(config, where), where)
     if resume:

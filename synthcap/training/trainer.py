@@ -64,12 +64,23 @@ class Placement:
 
     @property
     def main(self) -> bool:
+        """True on rank 0 (the process that saves, logs and shows progress)."""
         return self.rank == 0
 
 
 def placement(device: str = "auto") -> Placement:
-    """From the torchrun environment (``RANK``, ``WORLD_SIZE``, ``LOCAL_RANK``); starts the
-    process group when there are several processes. ``device``: auto (CUDA when present), cpu, cuda."""
+    """This process's placement, from the torchrun environment (``RANK``, ``WORLD_SIZE``,
+    ``LOCAL_RANK``); starts the process group (nccl on CUDA, else gloo) when there are several.
+
+    Args:
+        device: ``"auto"`` (CUDA when present), ``"cpu"`` or ``"cuda"``.
+
+    Returns:
+        The :class:`Placement` (CUDA device ``cuda:LOCAL_RANK``).
+
+    Raises:
+        ConfigError: ``"cuda"`` asked for without CUDA.
+    """
     cuda = torch.cuda.is_available() if device == "auto" else device.startswith("cuda")
     if cuda and not torch.cuda.is_available():
         raise ConfigError("device 'cuda' asked for but CUDA is not available")
@@ -88,7 +99,15 @@ def fit_and_finish(trainer: "Trainer", steps: int | None = None) -> dict[str, fl
     (rank 0 may still be saving), the DDP wrapper (which holds the process group) freed, then
     the process group destroyed. A process group left to interpreter shutdown, or destroyed
     under a peer mid-write, aborted a rank now and then ("terminate called without an active
-    exception")."""
+    exception").
+
+    Args:
+        trainer: the stage's trainer.
+        steps: train until this many optimiser steps in total (None: ``optim.steps``).
+
+    Returns:
+        The final metrics (:meth:`Trainer.fit`).
+    """
     where = trainer.where
     try:
         metrics = trainer.fit(steps)
@@ -103,9 +122,17 @@ def fit_and_finish(trainer: "Trainer", steps: int | None = None) -> dict[str, fl
 
 
 def lr_factor(step: int, decay_from: float, total: int) -> float:
-    """The learning-rate multiplier of optimiser step ``step`` (0-based) of a run of ``total``
-    steps: 1 before ``decay_from * total``, then ``(total - step) / (total - decay_from * total)``
-    (falling linearly towards 0 at ``total``; 0 past it); always 1 for ``decay_from >= 1``."""
+    """The learning-rate multiplier of one optimiser step.
+
+    Args:
+        step: the optimiser step, 0-based.
+        decay_from: the fraction of ``total`` where the linear decay starts (>= 1: never).
+        total: the steps of the run.
+
+    Returns:
+        1 before ``decay_from * total``, then ``(total - step) / (total - decay_from * total)``
+        (falling linearly towards 0 at ``total``; 0 past it); always 1 for ``decay_from >= 1``.
+    """
     start = decay_from * total
     if decay_from >= 1.0 or step < start:
         return 1.0
@@ -113,7 +140,7 @@ def lr_factor(step: int, decay_from: float, total: int) -> float:
 
 
 def make_optimizer(params: list[nn.Parameter], o: OptimConfig) -> torch.optim.Optimizer:
-    """The ``[optim]`` optimiser over ``params``."""
+    """The ``[optim]`` optimiser (``o``: Adam or RMSprop, lr, eps, weight decay, ...) over ``params``."""
     if o.optimizer == "adam":
         return torch.optim.Adam(params, lr=o.lr, eps=o.eps, weight_decay=o.weight_decay)
     return torch.optim.RMSprop(params, lr=o.lr, alpha=o.alpha, eps=o.eps, momentum=o.momentum,
@@ -136,17 +163,28 @@ def code_version() -> str:
 
 
 def joint_l2(pred: torch.Tensor, target: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
-    """Eq. 1: sum over valid joints of the squared distance (m^2), averaged over the batch."""
+    """Eq. 1, the training loss.
+
+    Args:
+        pred: ``(B, J, 3)`` predicted joints, metres.
+        target: ``(B, J, 3)`` target joints, metres.
+        valid: ``(B, J)`` 1 / 0 (float), the joints the target has.
+
+    Returns:
+        Scalar tensor: the sum over valid joints of the squared distance (m^2), averaged over the batch.
+    """
     return ((pred - target).square().sum(-1) * valid).sum(-1).mean()
 
 
 def mpjpe_mm(pred: torch.Tensor, target: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
-    """Mean per-joint position error over valid joints, millimetres."""
+    """Mean per-joint position error (mm, scalar tensor) of ``pred`` against ``target`` (both
+    ``(B, J, 3)`` metres) over the joints ``valid`` ``(B, J)`` marks."""
     err = (pred - target).norm(dim=-1) * valid
     return 1000.0 * err.sum() / valid.sum().clamp(min=1)
 
 
 def checkpoint_path(out_dir: str | Path, name: str = "last") -> Path:
+    """The checkpoint file ``name`` of a stage: ``out_dir/checkpoints/<name>.pt``."""
     return Path(out_dir) / "checkpoints" / f"{name}.pt"
 
 
@@ -184,6 +222,8 @@ class Trainer:
 
     # ------------------------------------------------------------------ checkpoints
     def state(self) -> dict:
+        """The checkpoint dict: stage, config, model metadata, weights and their digest, the
+        upstream digests, optimiser, step / epoch / position and the random states."""
         weights = self.module.state_dict()
         return {
             "stage": self.config.stage, "config": self.config.to_dict(), "model_meta": self.task.model_meta,
@@ -252,6 +292,11 @@ class Trainer:
             self.epoch, self.position = self.epoch + 1, 0
 
     def train_step(self, batch: dict) -> dict[str, float]:
+        """One optimiser step on ``batch`` (the task's tensors, moved to the device).
+
+        Returns:
+            ``{"loss": m^2 (Eq. 1), "mpjpe_mm": mm}`` of the batch before the step.
+        """
         self.model.train()
         pred, target, valid = self.task.forward(self.model, _to(batch, self.where.device), self.generator)
         loss = joint_l2(pred, target, valid)
@@ -268,7 +313,7 @@ class Trainer:
 
     @torch.no_grad()
     def evaluate(self, dataset: Dataset, batch_size: int = 64) -> float:
-        """MPJPE (mm) of the unwrapped module over ``dataset`` (no augmentation)."""
+        """MPJPE (mm) of the unwrapped module over ``dataset`` (no augmentation), ``batch_size`` items a pass."""
         self.module.eval()
         total, count = 0.0, 0.0
         for start in range(0, len(dataset), batch_size):
