@@ -58,7 +58,8 @@ def _csv(text: str) -> tuple[str, ...]:
 
 
 def training_takes(args: argparse.Namespace) -> list[str]:
-    """The take files to train on: ``--takes``, or the train split of ``--root`` imported."""
+    """The take files to train on, from the parsed ``args``: ``--takes``, or the train split of
+    ``--root`` imported (into ``--cache``, default ``--out``/cache); ConfigError unless exactly one is given."""
     if bool(args.takes) == (args.root is not None):
         raise ConfigError("finetune: give either --root (the TotalCapture dataset) or --takes (imported take files)")
     if args.takes:
@@ -71,6 +72,7 @@ def training_takes(args: argparse.Namespace) -> list[str]:
 
 
 def run_finetune_command(args: argparse.Namespace) -> int:
+    """``synthcap finetune`` with the parsed ``args``: fine-tune and print the final metrics; returns 0."""
     torch.set_flush_denormal(True)  # as synthcap train: sparse PVH products give subnormals
     config = FinetuneConfig(
         pretrained=str(args.checkpoint), train=tuple(training_takes(args)), out_dir=str(args.out),

@@ -43,6 +43,8 @@ def add_train_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
 
 
 def run_train(args: argparse.Namespace) -> int:
+    """``synthcap train`` with the parsed ``args``: train one stage (or skip it, ``--skip-done``)
+    and print its metrics; returns 0."""
     # Sparse PVH products give subnormal activations, which slow CPU kernels (~15 % here).
     torch.set_flush_denormal(True)
     config = load_stage_config(args.config, args.root)
@@ -57,9 +59,9 @@ def run_train(args: argparse.Namespace) -> int:
 
 
 def stage_done(config) -> bool:
-    """True when the stage's ``last.pt`` is of the same config (``optim.steps`` included), was
-    trained on the upstream checkpoints ``[inputs]`` holds now, and is at its final step
-    (:func:`synthcap.training.provenance.changes_since`)."""
+    """True when the ``last.pt`` of the stage ``config`` (a :class:`~synthcap.models.config.StageConfig`)
+    is of the same config (``optim.steps`` included), was trained on the upstream checkpoints
+    ``[inputs]`` holds now, and is at its final step (:func:`synthcap.training.provenance.changes_since`)."""
     path = checkpoint_path(config.out_dir)
     if not path.is_file():
         return False

@@ -99,7 +99,8 @@ class FinetuneConfig:
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
-    """A stage checkpoint of ``synthcap train`` (stage, config, model_meta, model)."""
+    """A stage checkpoint of ``synthcap train`` (stage, config, model_meta, model) at ``path``,
+    loaded on the CPU; InputFormatError (naming the file) when missing, unreadable or not one."""
     path = Path(path)
     if not path.is_file():
         raise InputFormatError("no such checkpoint", path)
@@ -115,7 +116,21 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
 
 def finetune_stage_config(state: dict[str, Any], config: FinetuneConfig, train_source: str, solved_dir: str = "",
                           where: str = "pretrained checkpoint") -> StageConfig:
-    """The pretrained stage's config with the TotalCapture data, ``out_dir`` and overrides."""
+    """The pretrained stage's config with the TotalCapture data, ``out_dir`` and overrides.
+
+    Args:
+        state: the pretrained checkpoint (:func:`load_checkpoint`).
+        config: the fine-tune (its ``out_dir``, ``val`` and the steps / lr / batch / seed overrides).
+        train_source: the training takes' source (:func:`split_source`).
+        solved_dir: the takes' IMU solves (needed by a stage with ``imu_input = "solved"``).
+        where: what names the config in error messages.
+
+    Returns:
+        The fine-tune's :class:`~synthcap.models.config.StageConfig`.
+
+    Raises:
+        ConfigError: a solved-IMU stage without ``solved_dir``, or an invalid result.
+    """
     table = stored_table(state["config"])
     data = table["data"]
     data.update(train=train_source, val=config.val, fraction=1.0, fraction_seed=0)  # FinetuneConfig.fraction applies
@@ -135,8 +150,19 @@ def finetune_stage_config(state: dict[str, Any], config: FinetuneConfig, train_s
 
 
 def split_source(takes: Sequence[str | Path], folder: Path) -> str:
-    """A take source for ``data.train`` holding exactly ``takes``: ``folder/index.json``
-    (the index ``synthcap generate`` writes) with their absolute paths, written atomically."""
+    """A take source for ``data.train`` holding exactly ``takes``.
+
+    Args:
+        takes: take files or folders (:func:`~synthcap.data.hdf5_take.take_paths`).
+        folder: where the index goes (made).
+
+    Returns:
+        ``str(folder)``, holding ``index.json`` (the index ``synthcap generate`` writes) with
+        the takes' absolute paths, written atomically.
+
+    Raises:
+        ConfigError: a take of the TotalCapture test split (:func:`check_not_test`).
+    """
     from synthcap.synth.generate import INDEX_FILE  # deferred: mujoco is heavy (the simulator loads it)
 
     paths = [p.resolve() for source in takes for p in take_paths(source)]
@@ -153,7 +179,16 @@ def finetune_provenance(config: FinetuneConfig, state: dict[str, Any], source: s
     """What a fine-tune starts from beyond its stage config, for its checkpoints' ``upstream``
     (a rerun into the same folder resumes only if these are the same): the pretrained weights
     (or none), the train takes (resolved paths and sizes: a re-import with other options
-    changes them) and the share of their frames."""
+    changes them) and the share of their frames.
+
+    Args:
+        config: the fine-tune.
+        state: the pretrained checkpoint.
+        source: the training takes' source.
+
+    Returns:
+        Name -> digest or description, merged into the task's ``upstream``.
+    """
     takes = hashlib.sha256()
     for path in sorted(take_paths(source)):
         takes.update(f"{path.resolve()}:{path.stat().st_size};".encode())
@@ -164,7 +199,7 @@ def finetune_provenance(config: FinetuneConfig, state: dict[str, Any], source: s
 
 def check_not_test(paths: Sequence[Path]) -> None:
     """ConfigError when a TotalCapture take of the test split (walking2, freestyle3, acting3 of any
-    subject) is among the training takes: the protocol never trains on them."""
+    subject) is among the training take files ``paths``: the protocol never trains on them."""
     for path in paths:
         with open_take(path) as take:
             info = take.info
@@ -175,7 +210,18 @@ def check_not_test(paths: Sequence[Path]) -> None:
 
 def pretrained_solve_config(state: dict[str, Any], where: str):
     """The :class:`~synthcap.solve.take_solve.TakeSolveConfig` the pretrained stage's solved
-    files were written with (their stored ``config``); the default one when none is readable."""
+    files were written with (their stored ``config``); the default one when none is readable.
+
+    Args:
+        state: the pretrained checkpoint (its ``data.solved_dir``).
+        where: what names the checkpoint in error messages.
+
+    Returns:
+        The solve config.
+
+    Raises:
+        ConfigError: the solves used a pose prior (the fine-tune needs it given).
+    """
     folder = Path(state["config"]["data"].get("solved_dir", ""))
     for path in sorted(folder.glob("*.npz")) if folder.is_dir() else []:
         try:
@@ -194,7 +240,8 @@ def pretrained_solve_config(state: dict[str, Any], where: str):
 
 def solved_folder(state: dict[str, Any], config: FinetuneConfig, source: str) -> str:
     """The folder of the training takes' IMU solves for a stage with ``imu_input = "solved"``
-    ("" for other stages): ``config.solved_dir``, or ``<out_dir>/solved`` written now."""
+    ("" for other stages): ``config.solved_dir``, or ``<out_dir>/solved`` written now with the
+    pretrained ``state``'s solve config over the takes of ``source``."""
     if state["config"]["data"].get("imu_input") != "solved" or config.solved_dir:
         return config.solved_dir
     out = Path(config.out_dir) / "solved"
@@ -204,7 +251,8 @@ def solved_folder(state: dict[str, Any], config: FinetuneConfig, source: str) ->
 
 
 def reinitialise(model: nn.Module, seed: int) -> None:
-    """Fresh seeded initial values for every parameter of ``model`` (each layer's own init)."""
+    """Fresh initial values for every parameter of ``model`` (each layer's own init), drawn
+    with torch's global generator seeded with ``seed``; ConfigError for a parameter no layer initialises."""
     torch.manual_seed(seed)
     covered = set()
     for module in model.modules():
@@ -217,7 +265,17 @@ def reinitialise(model: nn.Module, seed: int) -> None:
 
 
 def load_pretrained(task: Task, state: dict[str, Any], path: str) -> None:
-    """The pretrained checkpoint's weights into the task's network (same architecture required)."""
+    """Load the pretrained checkpoint's weights into the task's network.
+
+    Args:
+        task: the fine-tune's task (its ``model`` is loaded in place).
+        state: the pretrained checkpoint.
+        path: the checkpoint's file, named in errors.
+
+    Raises:
+        InputFormatError: another PVH grid, or a network of another architecture (e.g. other
+            PVH channels).
+    """
     if {task.model_meta["kind"], state["model_meta"].get("kind")} <= {"pvh_net", "fused"}:  # first: the data's grid
         check_grid(trained_grid(state["model_meta"]), trained_grid(task.model_meta), path, "the fine-tuning takes")
 
@@ -234,8 +292,21 @@ def load_pretrained(task: Task, state: dict[str, Any], path: str) -> None:
 
 def run_finetune(config: FinetuneConfig, device: str = "auto", resume: bool = True) -> dict[str, float]:
     """Train the pretrained checkpoint's stage on the TotalCapture takes (see the module
-    docstring); resumes ``<out_dir>/checkpoints/last.pt`` when ``resume``. Returns the metrics.
-    Under torchrun, DDP (as :func:`~synthcap.training.stages.run_stage`: ``python -m synthcap finetune ...``)."""
+    docstring). Under torchrun, DDP (as :func:`~synthcap.training.stages.run_stage`:
+    ``python -m synthcap finetune ...``).
+
+    Args:
+        config: the fine-tune.
+        device: ``"auto"``, ``"cpu"`` or ``"cuda"``.
+        resume: continue ``<out_dir>/checkpoints/last.pt`` when there is one.
+
+    Returns:
+        The final metrics (``train/mpjpe_mm``, ``val/mpjpe_mm`` mm, ...).
+
+    Raises:
+        InputFormatError: a bad pretrained checkpoint or takes.
+        ConfigError: test-split takes, a missing solve, a stale checkpoint.
+    """
     state = load_checkpoint(config.pretrained)
     out = Path(config.out_dir)
     source = split_source(list(config.train), out / SPLIT_FOLDER)
@@ -259,7 +330,8 @@ def run_finetune(config: FinetuneConfig, device: str = "auto", resume: bool = Tr
 
 
 def write_record(out: Path, config: FinetuneConfig, stage_config: StageConfig, keep: np.ndarray, total: int) -> Path:
-    """``finetune.json``: pretrained checkpoint, mode, training takes and the item selection."""
+    """Write ``out/finetune.json``: pretrained checkpoint, mode, training takes and the item
+    selection (``keep`` of the ``total`` items of ``stage_config``'s task, as ``config`` asked); returns its path."""
     record = {"pretrained": str(Path(config.pretrained).resolve()), "stage": stage_config.stage,
               "mode": "from_scratch" if config.from_scratch else "pretrained",
               "train_takes": [str(p) for p in take_paths(stage_config.data.train)],
