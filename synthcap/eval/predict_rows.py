@@ -24,8 +24,8 @@ from synthcap.eval.tri_cpm_lstm import TRI_CPM_LSTM, is_tri_cpm_lstm, load_tri_c
 
 def predict_rows(takes, checkpoint: str | Path, rows: Sequence[str] | None = None,
                  progress: Callable[[str], None] | None = None, log: Callable[[str], None] = print) -> dict[str, dict]:
-    """``row -> take name -> (T, J, 3)`` world metres for every take of ``takes`` (the first
-    half of :func:`predict_trusted_rows`, whose arguments these are)."""
+    """``row -> take name -> (T, J, 3)`` world metres for every take of ``takes``: the joints of
+    :func:`predict_trusted_rows` (``checkpoint``, ``rows``, ``progress``, ``log`` as there)."""
     return predict_trusted_rows(takes, checkpoint, rows, progress, log)[0]
 
 

@@ -239,9 +239,17 @@ def pretrained_solve_config(state: dict[str, Any], where: str):
 
 
 def solved_folder(state: dict[str, Any], config: FinetuneConfig, source: str) -> str:
-    """The folder of the training takes' IMU solves for a stage with ``imu_input = "solved"``
-    ("" for other stages): ``config.solved_dir``, or ``<out_dir>/solved`` written now with the
-    pretrained ``state``'s solve config over the takes of ``source``."""
+    """The folder of the training takes' IMU solves.
+
+    Args:
+        state: the pretrained checkpoint (its ``data.imu_input`` and solve config).
+        config: the fine-tune (its ``solved_dir`` and ``out_dir``).
+        source: the training takes' source.
+
+    Returns:
+        "" for a stage without ``imu_input = "solved"``; else ``config.solved_dir``, or
+        ``<out_dir>/solved`` written now with the pretrained stage's solve config.
+    """
     if state["config"]["data"].get("imu_input") != "solved" or config.solved_dir:
         return config.solved_dir
     out = Path(config.out_dir) / "solved"
@@ -330,8 +338,18 @@ def run_finetune(config: FinetuneConfig, device: str = "auto", resume: bool = Tr
 
 
 def write_record(out: Path, config: FinetuneConfig, stage_config: StageConfig, keep: np.ndarray, total: int) -> Path:
-    """Write ``out/finetune.json``: pretrained checkpoint, mode, training takes and the item
-    selection (``keep`` of the ``total`` items of ``stage_config``'s task, as ``config`` asked); returns its path."""
+    """Write ``finetune.json`` (pretrained checkpoint, mode, training takes, item selection).
+
+    Args:
+        out: the fine-tune's folder.
+        config: the fine-tune.
+        stage_config: its stage config.
+        keep: the indices of the training items kept.
+        total: the number of training items before the selection.
+
+    Returns:
+        The file written.
+    """
     record = {"pretrained": str(Path(config.pretrained).resolve()), "stage": stage_config.stage,
               "mode": "from_scratch" if config.from_scratch else "pretrained",
               "train_takes": [str(p) for p in take_paths(stage_config.data.train)],

@@ -288,8 +288,8 @@ def fraction_task(task: Task, fraction: float, seed: int) -> tuple[Task, np.ndar
 
 
 def build_task(config: StageConfig, where: Placement | None = None) -> Task:
-    """The :class:`Task` of ``config.stage`` (loads and freezes the upstream checkpoints), on
-    ``data.fraction`` of its training items, placed as ``where`` says (None: rank 0 on CPU)."""
+    """The :class:`Task` of the stage ``config`` (loads and freezes the upstream checkpoints), on
+    its ``data.fraction`` of the training items, placed as ``where`` says (None: rank 0 on CPU)."""
     task = STAGE_BUILDERS[config.stage](config, where or Placement())
     task, _ = fraction_task(task, config.data.fraction, config.data.fraction_seed)
     return dataclasses.replace(task, upstream=upstream_digests(stage_inputs(config)))

@@ -184,7 +184,8 @@ def mpjpe_mm(pred: torch.Tensor, target: torch.Tensor, valid: torch.Tensor) -> t
 
 
 def checkpoint_path(out_dir: str | Path, name: str = "last") -> Path:
-    """The checkpoint file ``name`` of a stage: ``out_dir/checkpoints/<name>.pt``."""
+    """The checkpoint file ``name`` (``"last"``, ``"step_0001000"``) of the stage folder ``out_dir``:
+    ``<out_dir>/checkpoints/<name>.pt``."""
     return Path(out_dir) / "checkpoints" / f"{name}.pt"
 
 
