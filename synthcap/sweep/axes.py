@@ -117,7 +117,7 @@ def _preset_path(name: str, kind: str) -> Path:
 
 
 def value_slug(value: Any) -> str:
-    """An axis value as a file-name part: ``2.0`` -> ``2``, ``(1, 3)`` -> ``1-3``, a preset path -> its stem."""
+    """The axis ``value`` as a file-name part: ``2.0`` -> ``2``, ``(1, 3)`` -> ``1-3``, a preset path -> its stem."""
     if isinstance(value, tuple):
         text = "-".join(map(str, value))
     elif isinstance(value, float):
@@ -258,8 +258,19 @@ def _detector_miss_identity(test: dict, stages: list[dict]) -> float:
 
 
 def camera_subset(count_or_numbers: int | tuple[int, ...], available: int) -> tuple[int, ...]:
-    """0-based camera indices: a count spread evenly over the ring (``4`` of 8: 0, 2, 4, 6 =
-    cameras 1, 3, 5, 7, TotalCapture's odd cameras), or the given 1-based numbers."""
+    """0-based camera indices of a ``cameras`` axis value.
+
+    Args:
+        count_or_numbers: a count spread evenly over the ring (``4`` of 8: 0, 2, 4, 6 = cameras
+            1, 3, 5, 7, TotalCapture's odd cameras), or 1-based camera numbers.
+        available: the rig's number of cameras.
+
+    Returns:
+        The 0-based indices.
+
+    Raises:
+        ConfigError: more cameras, or a higher number, than the rig has.
+    """
     if isinstance(count_or_numbers, int):
         if count_or_numbers > available:
             raise ConfigError(f"cameras: {count_or_numbers} cameras asked, the rig has {available}")
@@ -390,7 +401,7 @@ AXES: dict[str, Axis] = {a.name: a for a in (
 
 
 def axis(name: str, where: str = "sweep spec") -> Axis:
-    """The axis kind ``name`` (ConfigError naming the allowed ones)."""
+    """The axis kind ``name`` (ConfigError naming ``where`` and the allowed ones)."""
     if name not in AXES:
         raise ConfigError(f"{where}: unknown axis {name!r}; axes: {', '.join(AXES)}")
     return AXES[name]

@@ -38,7 +38,8 @@ CONFIG_FILE = "config.toml"
 
 
 def digest(value: Any, length: int = 10) -> str:
-    """A short digest of a JSON-able value (sorted keys)."""
+    """The first ``length`` hex digits of the SHA-256 of ``value`` as JSON (sorted keys; other
+    objects by ``str``)."""
     return hashlib.sha256(json.dumps(value, sort_keys=True, default=str).encode()).hexdigest()[:length]
 
 
@@ -54,10 +55,12 @@ class DataJob:
 
     @property
     def key(self) -> str:
+        """The job's name: its folder's (``<role>-<digest>`` for generated takes)."""
         return Path(self.folder).name
 
     @property
     def config_path(self) -> str:
+        """The generate config written for the job: ``<folder>/config.toml``."""
         return str(Path(self.folder) / CONFIG_FILE)
 
 
@@ -77,17 +80,20 @@ class Cell:
     definition: dict = field(default_factory=dict)
 
     def data_jobs(self) -> list[DataJob]:
+        """The cell's data jobs: test, then train and val when it has them."""
         return [j for j in (self.test, self.train, self.val) if j is not None]
 
 
 def cell_id(spec: SweepSpec, values: tuple[Any, ...], seed: int) -> str:
-    """``<axis>=<value>[_<axis>=<value>]_seed<k>``, file-name safe."""
+    """The name of the cell of ``values`` (one per axis of ``spec``) and ``seed``:
+    ``<axis>=<value>[_<axis>=<value>]_seed<k>``, file-name safe."""
     parts = [f"{a.name}={value_slug(v)}" for a, v in zip(spec.axes, values)]
     return "_".join(parts + [f"seed{seed}"])
 
 
 def base_tables(spec: SweepSpec) -> dict[str, dict | None]:
-    """The base generate tables: ``test`` (with ``test_overrides``), ``train``, ``val`` (None if not given)."""
+    """The base generate tables of ``spec``: ``test`` (with ``test_overrides``), ``train``, ``val``
+    (None if not given); ConfigError when a file is missing or unreadable."""
     out: dict[str, dict | None] = {"test": with_overrides(read_config_file(spec.base.test, "generator config"),
                                                           spec.base.test_overrides)}
     for role in ("train", "val"):
@@ -97,7 +103,7 @@ def base_tables(spec: SweepSpec) -> dict[str, dict | None]:
 
 
 def base_stage_tables(spec: SweepSpec) -> list[dict]:
-    """The recipe's stage tables as written (paths relative to ``base.root``)."""
+    """The stage tables of ``spec``'s recipe as written (paths relative to ``base.root``)."""
     return [read_config_file(p, "training stage config") for p in spec.base.recipe]
 
 
@@ -122,7 +128,8 @@ def _job(out: Path, role: str, table: dict, base_folder: str = "") -> DataJob:
 
 def base_takes_complete(table: dict, folder: str, source: str) -> bool:
     """True when ``folder`` holds every take the generate ``table`` plans, complete and made
-    from the same take spec (what ``synthcap generate`` would keep)."""
+    from the same take spec (what ``synthcap generate`` would keep); ``source``: the table's
+    file, for relative paths and messages."""
     # deferred: mujoco, cv2 (the simulator) and h5py are heavy (keeps the CLI parser light)
     from synthcap.synth.generate_config import config_from_dict, plan_takes
     from synthcap.data.hdf5_take import is_complete, take_spec_of
@@ -137,7 +144,18 @@ def base_takes_complete(table: dict, folder: str, source: str) -> bool:
 
 
 def plan(spec: SweepSpec, out: str | Path) -> list[Cell]:
-    """Every cell of the sweep in grid order (first axis slowest, then seeds)."""
+    """Every cell of the sweep in grid order (first axis slowest, then seeds).
+
+    Args:
+        spec: the sweep spec.
+        out: the sweep's output folder (cells, data and presets go under it).
+
+    Returns:
+        The cells (their data jobs reuse the base's folders where the takes are the same).
+
+    Raises:
+        ConfigError: two cells of one name, or a base file missing.
+    """
     out = Path(out).resolve()
     presets = out / PRESETS
     bases = base_tables(spec)
@@ -174,7 +192,7 @@ def plan(spec: SweepSpec, out: str | Path) -> list[Cell]:
 
 
 def data_jobs(cells: list[Cell]) -> list[DataJob]:
-    """The distinct data jobs that generate takes, in first-needed order."""
+    """The distinct data jobs of ``cells`` that generate takes, in first-needed order."""
     jobs: dict[str, DataJob] = {}
     for cell in cells:
         for job in cell.data_jobs():

@@ -29,7 +29,7 @@ def add_engine_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def engine_from_args(args: argparse.Namespace):
-    """The :class:`~synthcap.sweep.engine.Engine` the options ask for."""
+    """The :class:`~synthcap.sweep.engine.Engine` the parsed ``args`` ask for (``--ray``, ``--processes``, ``--cpus``)."""
     return Engine(address=args.ray, processes=args.processes, num_cpus=args.cpus)
 
 
@@ -55,6 +55,7 @@ def add_sweep_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
 
 
 def run_sweep_command(args: argparse.Namespace) -> int:
+    """``synthcap sweep`` with the parsed ``args`` (``--dry-run``: list the cells and data jobs only); returns 0."""
     spec = load_spec(args.spec)
     engine = engine_from_args(args)
     if args.dry_run:

@@ -79,6 +79,7 @@ class Engine:
 
     @property
     def uses_ray(self) -> bool:
+        """True unless the engine runs plain processes (``processes``)."""
         return not self.processes
 
     @property
@@ -125,7 +126,18 @@ class Engine:
     def submit(self, name: str, fn: Callable, *args: Any, cpus: float = 1, gpus: float = 0,
                after: tuple[Job, ...] = ()) -> Job:
         """Run ``fn(*args)`` as a job needing ``cpus`` / ``gpus`` once the jobs ``after`` are done.
-        ``fn`` must be importable (a module-level function) and its arguments picklable."""
+
+        Args:
+            name: the job's name (in errors and Ray's dashboard).
+            fn: an importable (module-level) function.
+            *args: its arguments, picklable.
+            cpus: the CPUs the job declares (Ray resources).
+            gpus: the GPUs it declares (fractions allowed).
+            after: the jobs that must finish first.
+
+        Returns:
+            The :class:`Job`.
+        """
         job = Job(name, fn, args, cpus, gpus, tuple(after))
         if self.uses_ray:
             import ray  # deferred: ray is heavy
@@ -138,8 +150,11 @@ class Engine:
         return job
 
     def as_completed(self, jobs: list[Job] | None = None) -> Iterator[tuple[Job, Any]]:
-        """``(job, result)`` as the jobs finish; a failed job raises :class:`JobError` (its
-        error's message) once the jobs running beside it are cancelled."""
+        """``(job, result)`` as the jobs finish (``jobs``: those, default every submitted one).
+
+        Raises:
+            JobError: a job failed (its error's message), once the jobs running beside it are cancelled.
+        """
         pending = list(self._jobs if jobs is None else jobs)
         try:
             while pending:
@@ -203,7 +218,8 @@ def ray_bar_class():
 
 
 def progress_bar(total: int, desc: str, ray_bars: bool, enabled: bool = True, position: int | None = None):
-    """A tqdm bar (Ray's when ``ray_bars``: :func:`ray_bar_class`), or a disabled one."""
+    """A tqdm bar of ``total`` steps labelled ``desc`` at line ``position`` (Ray's when ``ray_bars``:
+    :func:`ray_bar_class`), or a disabled one when not ``enabled``."""
     if not enabled:
         return tqdm(total=total, desc=desc, disable=True)
     if ray_bars:

@@ -70,7 +70,8 @@ def _smooth(curve: np.ndarray, window: int) -> np.ndarray:
 
 
 def plot_against_axis(spec: SweepSpec, cells: Sequence[tuple[Any, dict]], index: int, path: str | Path) -> Path:
-    """MPJPE against axis ``index`` (see the module doc); returns the PNG path."""
+    """MPJPE (mm) of every row of ``spec`` against its axis ``index`` (a panel per value of the
+    other axis; see the module doc), from ``cells`` (``(Cell, result)``), written as the PNG ``path``; returns it."""
     plt = _pyplot()
     this = spec.axes[index]
     other = spec.axes[1 - index] if len(spec.axes) > 1 else None
@@ -105,7 +106,8 @@ def plot_against_axis(spec: SweepSpec, cells: Sequence[tuple[Any, dict]], index:
 
 
 def plot_against_time(spec: SweepSpec, cells: Sequence[tuple[Any, dict]], path: str | Path) -> Path:
-    """MPJPE against the time since calibration, per row and first-axis value; returns the PNG path."""
+    """MPJPE (mm) against the time since calibration (s), a panel per row of ``spec`` and a line per
+    first-axis value, from ``cells`` (``(Cell, result)``), written as the PNG ``path``; returns it."""
     plt = _pyplot()
     first = spec.axes[0]
     fig, panels = _panels(plt, len(spec.rows))

@@ -54,7 +54,17 @@ def _per_frame(results) -> list[float | None]:
 
 
 def summarise(evaluation, rows: Sequence[str], fps: float) -> dict[str, Any]:
-    """The per-row results of an :class:`~synthcap.eval.evaluate.Evaluation` (see the module doc)."""
+    """The per-row results of an evaluation (see the module doc).
+
+    Args:
+        evaluation: the cell's :class:`~synthcap.eval.evaluate.Evaluation`.
+        rows: the rows, in table order.
+        fps: the takes' frame rate, Hz (for the per-frame curves' time axis).
+
+    Returns:
+        ``{"columns", "fps", "rows": {row: {"mpjpe_mm", "pa_mpjpe_mm", "coverage" (0-1),
+        "frames", "takes", "columns_mm", "pa_columns_mm", "per_frame_mm"}}}`` (NaN -> None).
+    """
     table = results_table(evaluation.results, methods=rows)
     pa = results_table(evaluation.pa_results, methods=rows)
     out: dict[str, Any] = {"columns": list(table.columns), "fps": fps, "rows": {}}
@@ -72,12 +82,14 @@ def summarise(evaluation, rows: Sequence[str], fps: float) -> dict[str, Any]:
 
 
 def write_result(folder: str | Path, definition: dict, result: dict[str, Any]) -> Path:
-    """``folder/result.json`` (atomic: temporary file + rename)."""
+    """Write ``result`` and its cell ``definition`` as ``<folder>/result.json`` (atomic:
+    temporary file + rename); returns the path."""
     return write_text(Path(folder) / RESULT_FILE, json.dumps({"definition": definition, **result}, indent=1))
 
 
 def read_result(folder: str | Path, definition: dict) -> dict[str, Any] | None:
-    """The stored result of a cell, or None when missing, unreadable or of another definition."""
+    """The stored result in the cell ``folder``, or None when missing, unreadable or of another
+    ``definition`` (then the cell is recomputed)."""
     try:
         data = json.loads((Path(folder) / RESULT_FILE).read_text())
     except (OSError, ValueError):
@@ -94,8 +106,9 @@ def _cell_value(value: Any) -> str:
 
 
 def results_csv(axes: Sequence[str], cells: Sequence[tuple[Any, dict]], decimals: int = 2) -> str:
-    """One line per cell and row: the axis values, seed, row, MPJPE, PA-MPJPE (mm), coverage,
-    frames, takes and the cell's folder name. ``cells``: ``(Cell, result)`` in grid order."""
+    """One line per cell and row: the axis values, seed, row, MPJPE, PA-MPJPE (mm, ``decimals``
+    digits), coverage, frames, takes and the cell's folder name. ``axes``: the axis names (the
+    first columns); ``cells``: ``(Cell, result)`` in grid order."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(list(axes) + list(CSV_FIELDS))

@@ -53,7 +53,8 @@ class SweepRun:
 
 
 def base_value(spec: SweepSpec) -> Any:
-    """The first axis's base value: the spec's, else its identity when it is one of the values (else None)."""
+    """The base value of ``spec``'s first axis: the spec's, else its identity when it is one of
+    the values (else None); the relative tables divide by it."""
     first = spec.axes[0]
     if first.base is not None:
         return first.base
@@ -71,7 +72,18 @@ def _write_plan(spec: SweepSpec, out: Path, cells: list[Cell]) -> Path:
 
 
 def write_outputs(spec: SweepSpec, out: Path, cells: list[Cell], results: dict[str, dict], final: bool = True) -> list[Path]:
-    """``results.csv`` of the finished cells; with ``final`` also the tables and the plots."""
+    """Write the sweep's outputs under ``out``.
+
+    Args:
+        spec: the sweep spec.
+        out: the sweep's folder.
+        cells: every cell of the plan.
+        results: cell id -> result of the finished cells.
+        final: also write the tables and the plots (when every cell is done).
+
+    Returns:
+        The files written: ``results.csv``, then ``tables.md`` and the PNG plots.
+    """
     from synthcap.sweep.plots import plot_against_axis, plot_against_time  # deferred: cv2 is heavy (eval.plots)
 
     done = [(c, results[c.id]) for c in cells if c.id in results]
@@ -88,7 +100,22 @@ def write_outputs(spec: SweepSpec, out: Path, cells: list[Cell], results: dict[s
 
 def run_sweep(spec: SweepSpec, out: str | Path, engine: Engine, progress: bool = True,
               log: Callable[[str], None] = print) -> SweepRun:
-    """Run every cell of ``spec`` not yet done into ``out`` (see the module doc)."""
+    """Run every cell of ``spec`` not yet done into ``out`` (see the module doc).
+
+    Args:
+        spec: the sweep spec.
+        out: the sweep's folder (a rerun keeps the cells whose stored result has the same definition).
+        engine: the Ray or process engine, started here.
+        progress: show progress bars.
+        log: called with the progress lines.
+
+    Returns:
+        The :class:`SweepRun` (results, kept cells, files written, seconds).
+
+    Raises:
+        JobError: a job failed.
+        ConfigError: a bad base or plan.
+    """
     start = time.perf_counter()
     out = Path(out).resolve()
     cells = plan(spec, out)

@@ -19,7 +19,19 @@ from synthcap.sweep.engine import progress_bar, ray_bar_class
 
 
 def make_shard(config, out: str, shard: tuple[int, int], workers: int, strict: bool, ray_bars: bool) -> dict[str, Any]:
-    """Generate shard ``(i, N)`` of ``config`` into ``out`` (a job); returns its summary's fields."""
+    """Generate shard ``(i, N)`` of ``config`` into ``out`` (a job).
+
+    Args:
+        config: the generate config.
+        out: the output folder.
+        shard: ``(i, N)``, this shard of N.
+        workers: the shard's worker processes (1: in this process).
+        strict: stop at the first failed take.
+        ray_bars: show Ray's progress bar.
+
+    Returns:
+        The :class:`~synthcap.synth.generate.GenerateSummary` fields as a dict.
+    """
     from synthcap.synth.generate import generate  # deferred: mujoco is heavy; synth.generate imports this module
 
     summary = generate(config, out, workers, shard, strict, progress=ray_bars, bar=ray_bar_class() if ray_bars else None,
@@ -32,8 +44,24 @@ def make_shard(config, out: str, shard: tuple[int, int], workers: int, strict: b
 def generate_with_engine(config, out: str | Path, engine, shards: int | None = None, workers: int = 1,
                          strict: bool = False, progress: bool = True):
     """Every take of ``config`` made by ``shards`` jobs of ``workers`` CPUs on ``engine``
-    (default: as many shards as the engine's CPUs hold); returns the
-    :class:`~synthcap.synth.generate.GenerateSummary` of them all."""
+    (default: as many shards as the engine's CPUs hold).
+
+    Args:
+        config: the generate config.
+        out: the output folder (its index is written once every shard is done).
+        engine: the Ray or process engine, started here.
+        shards: the number of jobs (None: the engine's CPUs // ``workers``).
+        workers: worker processes per shard.
+        strict: stop at the first failed take.
+        progress: show the bar over the shards.
+
+    Returns:
+        The :class:`~synthcap.synth.generate.GenerateSummary` of them all.
+
+    Raises:
+        ConfigError: ``workers`` or ``shards`` below 1.
+        JobError: a shard failed.
+    """
     from synthcap.synth.generate import GenerateSummary, write_index  # deferred: as in make_shard
 
     if workers < 1 or (shards is not None and shards < 1):

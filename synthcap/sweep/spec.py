@@ -64,6 +64,7 @@ class AxisSpec:
 
     @property
     def name(self) -> str:
+        """The axis name."""
         return self.axis.name
 
     @property
@@ -73,6 +74,7 @@ class AxisSpec:
 
     @property
     def changes_training_data(self) -> bool:
+        """Its cells regenerate the training takes (a training-data axis, or ``retrain`` of a data axis)."""
         return self.axis.regenerates_training or (self.retrain and self.axis.data is not None)
 
 
@@ -106,6 +108,7 @@ class SweepSpec:
 
     @property
     def trains(self) -> bool:
+        """Some axis retrains stages."""
         return any(a.trains for a in self.axes)
 
     @property
@@ -201,7 +204,19 @@ def _axis(data: Any, i: int, where: _Where) -> AxisSpec:
 
 
 def spec_from_dict(data: dict[str, Any], source: str = "<spec>") -> SweepSpec:
-    """Parse and check a spec table (see the module doc)."""
+    """Parse and check a spec table (see the module doc).
+
+    Args:
+        data: the parsed spec table (``name``, ``[base]``, ``[[axes]]``, ``seeds``, ``rows``, ``cpus``, ``gpus``).
+        source: the spec's file, named in errors (its stem is the default ``name``).
+
+    Returns:
+        The checked :class:`SweepSpec`.
+
+    Raises:
+        ConfigError: (naming the file and key) an unknown key, a bad value, too many cells,
+            a retraining axis without a recipe.
+    """
     from synthcap.predict.pipeline import ROWS  # deferred: torch is heavy
 
     where = _Where(source)
@@ -247,7 +262,7 @@ def _product(counts) -> int:
 
 
 def load_spec(path: str | Path) -> SweepSpec:
-    """Read and check a sweep spec file (TOML or YAML)."""
+    """Read and check the sweep spec file ``path`` (TOML or YAML); ConfigError naming the file and key."""
     return spec_from_dict(read_config_file(path, "sweep spec"), str(path))
 
 

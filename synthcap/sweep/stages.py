@@ -53,7 +53,7 @@ class CellTraining:
 
 
 def stage_name(table: dict) -> str:
-    """A recipe stage's name: its ``out_dir``'s last folder (``train/pvh_net_all`` -> ``pvh_net_all``)."""
+    """The name of the recipe stage ``table``: its ``out_dir``'s last folder (``train/pvh_net_all`` -> ``pvh_net_all``)."""
     return Path(str(table.get("out_dir", table.get("stage", "stage")))).name
 
 
@@ -101,7 +101,21 @@ def _reusable(config, base_checkpoint: Path) -> bool:
 
 def train_stages(tables: list[dict], root: str, training: CellTraining, device: str = "cpu",
                  log: Callable[[str], None] = print) -> dict[str, str]:
-    """Resolve (reuse or train) every recipe stage for a cell; returns stage name -> checkpoint."""
+    """Resolve (reuse or train) every recipe stage for a cell.
+
+    Args:
+        tables: the recipe's stage tables, in training order.
+        root: the folder the recipe's relative paths start from.
+        training: what the cell changes (stage edits, regenerated data, seed, its folder).
+        device: ``"cpu"``, ``"cuda"`` or ``"auto"`` for the stages trained.
+        log: called with a line per stage.
+
+    Returns:
+        Stage name -> the checkpoint the cell uses (the base's when unchanged).
+
+    Raises:
+        ConfigError: a base checkpoint missing or not at its final step.
+    """
     # deferred: torch is heavy (the sweep parser imports this module)
     from synthcap.training.cli_train import stage_done
     from synthcap.training.stages import run_stage
@@ -133,8 +147,9 @@ def train_stages(tables: list[dict], root: str, training: CellTraining, device: 
 
 
 def train_base(tables: list[dict], root: str, device: str = "cpu", log: Callable[[str], None] = print) -> dict[str, str]:
-    """Train the recipe's stages not yet at their final step in ``root`` (as ``synthcap train
-    --root ROOT --skip-done --fresh-if-changed`` would); returns stage name -> checkpoint."""
+    """Train the recipe stages of ``tables`` not yet at their final step in ``root`` (as
+    ``synthcap train --root ROOT --skip-done --fresh-if-changed`` would, on ``device``; ``log``:
+    a line per stage trained); returns stage name -> checkpoint."""
     # deferred: torch is heavy (the sweep parser imports this module)
     from synthcap.training.cli_train import stage_done
     from synthcap.training.stages import run_stage
@@ -152,7 +167,7 @@ def train_base(tables: list[dict], root: str, device: str = "cpu", log: Callable
 
 
 def stage_edits(axes_values) -> tuple[tuple[tuple[str, ...], Callable[[dict], dict]], ...]:
-    """``(stage kinds, edit)`` of the axes (``(AxisSpec, value)`` pairs) that change stage keys."""
+    """``(stage kinds, edit)`` of the axes in ``axes_values`` (``(AxisSpec, value)`` pairs) that change stage keys."""
     out = []
     for axis_spec, value in axes_values:
         a = axis_spec.axis
@@ -162,7 +177,8 @@ def stage_edits(axes_values) -> tuple[tuple[tuple[str, ...], Callable[[dict], di
 
 
 def data_folders(tables: list[dict], root: str) -> dict[str, set[str]]:
-    """``data.train`` / ``data.val`` folders (absolute) the recipe's stages read, by role."""
+    """The ``data.train`` / ``data.val`` folders (absolute, from ``root``) the recipe stages
+    ``tables`` read, by role."""
     out: dict[str, set[str]] = {"train": set(), "val": set()}
     for table in tables:
         for role in out:

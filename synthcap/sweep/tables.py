@@ -33,8 +33,8 @@ def _column_values(result: dict, row: str) -> list[float]:
 
 def sweep_tables(spec: SweepSpec, cells: Sequence[tuple[Any, dict]], base_value: Any) -> list[tuple[str, Table, Table | None]]:
     """``(title, absolute table, relative table or None)`` per reported row and value of the
-    second axis. ``cells``: ``(Cell, result)``; ``base_value``: the first axis's base (None:
-    no relative tables)."""
+    second axis of ``spec`` (MPJPE mm, seeds averaged). ``cells``: ``(Cell, result)``;
+    ``base_value``: the first axis's base (None: no relative tables)."""
     first = spec.axes[0]
     second = spec.axes[1] if len(spec.axes) > 1 else None
     columns = tuple(cells[0][1]["columns"])
@@ -59,7 +59,8 @@ def sweep_tables(spec: SweepSpec, cells: Sequence[tuple[Any, dict]], base_value:
 
 
 def tables_markdown(spec: SweepSpec, cells: Sequence[tuple[Any, dict]], base_value: Any) -> str:
-    """The whole ``tables.md``: per row (and second-axis value) the absolute and relative table."""
+    """The whole ``tables.md`` of ``spec``: per row (and second-axis value) the absolute and relative
+    table of :func:`sweep_tables` (``cells``, ``base_value`` as there)."""
     seeds = len(spec.seeds)
     lines = [f"# Sweep {spec.name}: MPJPE (mm, root-relative) against {spec.axes[0].axis.label}", "",
              f"Mean over {seeds} seed{'s' if seeds > 1 else ''} ({', '.join(map(str, spec.seeds))}); relative: "

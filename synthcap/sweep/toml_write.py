@@ -82,5 +82,5 @@ def write_text(path: str | Path, text: str) -> Path:
 
 
 def write_toml(path: str | Path, table: dict[str, Any], header: str = "") -> Path:
-    """Write ``table`` to ``path`` as TOML, atomically; returns the path."""
+    """Write ``table`` to ``path`` as TOML (``header``: comment lines first), atomically; returns the path."""
     return write_text(path, dumps(table, header))
