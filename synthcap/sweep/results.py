@@ -82,7 +82,7 @@ def summarise(evaluation, rows: Sequence[str], fps: float) -> dict[str, Any]:
 
 
 def write_result(folder: str | Path, definition: dict, result: dict[str, Any]) -> Path:
-    """Write ``result`` and its cell ``definition`` as ``<folder>/result.json`` (atomic:
+    """Write ``result`` and its cell ``definition`` as ``result.json`` in ``folder`` (atomic:
     temporary file + rename); returns the path."""
     return write_text(Path(folder) / RESULT_FILE, json.dumps({"definition": definition, **result}, indent=1))
 
