@@ -18,7 +18,7 @@ def average_fusion(estimates: Sequence[np.ndarray], weights: Sequence[float] | N
     that joint's mean; the result is NaN only where every stream is.
 
     Args:
-        estimates: S arrays of one shape ``(..., J, 3)``, metres, one frame (world here).
+        estimates: S arrays of one shape ``(..., J, 3)``, metres, all in one coordinate frame.
         weights: S non-negative weights, not all 0 (default: equal).
 
     Returns:
