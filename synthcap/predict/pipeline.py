@@ -566,7 +566,7 @@ class PosePipeline:
         the state); :attr:`last_trust` then holds the frame's trust.
 
         Args:
-            sample: the frame (mattes, semantic channels, IMU readings of its take).
+            sample: the frame (its mattes, semantic channels and IMU readings).
 
         Returns:
             Row name -> ``(J, 3)`` joints, world metres (the root: see the module docstring).
