@@ -37,7 +37,6 @@ from synthcap.baselines.triangulation import TriangulationConfig, Triangulator, 
 from synthcap.cameras import read_calibration
 from synthcap.data.hdf5_take import open_take
 from synthcap.data.sample import joint_indices
-from synthcap.datasets.totalcapture.detections import load_detections
 from synthcap.datasets.totalcapture.options import TotalCaptureOptions
 from synthcap.datasets.totalcapture.protocol import UNSEEN_SUBJECTS, Protocol, import_split
 from synthcap.errors import ConfigError
@@ -158,6 +157,9 @@ def imported_detections(take) -> list | None:
     Raises:
         InputFormatError: the recorded detections or calibration file is missing or malformed.
     """
+    # deferred: torch is heavy (the detections module loads vision.centring)
+    from synthcap.datasets.totalcapture.detections import load_detections
+
     attrs = take.info.attrs
     source = (attrs.get("options") or {}).get("detections")
     if take.info.source != "totalcapture" or not source:
