@@ -7,6 +7,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from synthcap.datasets.totalcapture.options import TotalCaptureOptions
+from synthcap.datasets.totalcapture.protocol import Protocol, parse_cameras
 from synthcap.errors import ConfigError
 
 
@@ -25,7 +27,7 @@ def _int_list(text: str) -> tuple[int, ...]:
 
 
 def add_evaluate_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``evaluate`` subcommand (sets ``func``)."""
+    """Add the ``evaluate`` subcommand (sets ``func``) to ``subparsers``; returns its parser."""
     p = subparsers.add_parser(
         "evaluate",
         help="evaluate Tri-CPM and stored predictions on a folder of takes, or a checkpoint on TotalCapture: "
@@ -84,8 +86,9 @@ def _csv(text: str) -> tuple[str, ...]:
 
 
 def run_totalcapture(args: argparse.Namespace) -> int:
-    from synthcap.datasets.totalcapture.options import TotalCaptureOptions
-    from synthcap.datasets.totalcapture.protocol import Protocol, parse_cameras
+    """``synthcap evaluate --dataset totalcapture`` with the parsed ``args``; returns 0 (ConfigError
+    for folder-mode options or a missing ``--root`` / ``--checkpoint``)."""
+    # deferred: h5py, cv2 and mujoco are heavy (keeps the CLI parser light)
     from synthcap.eval.totalcapture_eval import TotalCaptureEvalConfig, evaluate_totalcapture
 
     if args.takes is not None or args.predictions or args.unseen_subjects:
@@ -109,13 +112,15 @@ def run_totalcapture(args: argparse.Namespace) -> int:
 
 
 def _triangulation(args: argparse.Namespace):
-    from synthcap.baselines.triangulation import TriangulationConfig
+    from synthcap.baselines.triangulation import TriangulationConfig  # deferred: cv2, mujoco are heavy
 
     return TriangulationConfig() if args.threshold is None else TriangulationConfig(threshold_fraction=args.threshold)
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
-    from synthcap.eval.evaluate import TRI_CPM, EvalConfig, evaluate_folder
+    """``synthcap evaluate`` with the parsed ``args`` (folder mode, or :func:`run_totalcapture`);
+    returns 0 (ConfigError for options of the other mode, duplicate method names or no takes)."""
+    from synthcap.eval.evaluate import TRI_CPM, EvalConfig, evaluate_folder  # deferred: h5py, cv2, mujoco are heavy
 
     if args.dataset == "totalcapture":
         return run_totalcapture(args)

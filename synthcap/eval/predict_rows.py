@@ -18,42 +18,54 @@ import argparse
 from pathlib import Path
 from typing import Callable, Sequence
 
+from synthcap.errors import ConfigError
+from synthcap.eval.tri_cpm_lstm import TRI_CPM_LSTM, is_tri_cpm_lstm, load_tri_cpm_lstm, tri_cpm_lstm_trusted
+
 
 def predict_rows(takes, checkpoint: str | Path, rows: Sequence[str] | None = None,
                  progress: Callable[[str], None] | None = None, log: Callable[[str], None] = print) -> dict[str, dict]:
-    """``row -> take name -> (T, J, 3)`` world metres for every take of ``takes`` (``progress``:
-    called with each take's name; ``log``: the line on rows left out)."""
+    """``row -> take name -> (T, J, 3)`` world metres for every take of ``takes``: the joints of
+    :func:`predict_trusted_rows` (``checkpoint``, ``rows``, ``progress``, ``log`` as there)."""
     return predict_trusted_rows(takes, checkpoint, rows, progress, log)[0]
 
 
 def predict_trusted_rows(takes, checkpoint: str | Path, rows: Sequence[str] | None = None,
                          progress: Callable[[str], None] | None = None,
                          log: Callable[[str], None] = print) -> tuple[dict[str, dict], dict[str, dict]]:
-    """:func:`predict_rows` and ``row -> take name -> (T, J)`` :class:`~synthcap.validity.JointTrust`
-    (:mod:`synthcap.predict.trust`; Tri-CPM-LSTM: :func:`~synthcap.eval.tri_cpm_lstm.tri_cpm_lstm_trusted`)."""
+    """A checkpoint's rows over takes, each take predicted whole, and their trust.
+
+    Args:
+        takes: a folder of take files, one take or a list (:func:`~synthcap.data.hdf5_take.take_paths`).
+        checkpoint: a stage checkpoint, or a Tri-CPM-LSTM one (row ``Tri-CPM-LSTM``).
+        rows: the rows (None: all it gives; takes without cameras keep the IMU rows).
+        progress: called with each take's name.
+        log: called with the line on rows left out.
+
+    Returns:
+        ``(joints, trust)``: row -> take name -> ``(T, J, 3)`` world metres, and row -> take
+        name -> ``(T, J)`` :class:`~synthcap.validity.JointTrust` (:mod:`synthcap.predict.trust`;
+        Tri-CPM-LSTM: :func:`~synthcap.eval.tri_cpm_lstm.tri_cpm_lstm_trusted`).
+
+    Raises:
+        ConfigError: rows the checkpoint or the takes (no video) cannot give.
+        InputFormatError: a bad checkpoint or take file.
+    """
+    # deferred: h5py and torch (the predict package) are heavy (keeps the CLI parser light)
     from synthcap.data.hdf5_take import open_take, take_paths
-    from synthcap.eval.tri_cpm_lstm import (
-        TRI_CPM_LSTM, is_tri_cpm_lstm, load_tri_cpm_lstm, tri_cpm_lstm_trusted,
-    )
+    from synthcap.eval.totalcapture_eval import imu_only_takes
     from synthcap.predict.cli_infer import select_rows
 
     paths = take_paths(takes)
-    from synthcap.eval.totalcapture_eval import imu_only_takes
-
     blind = imu_only_takes(paths)
     if is_tri_cpm_lstm(checkpoint) and blind:
-        from synthcap.errors import ConfigError
-
         raise ConfigError(f"--checkpoint {checkpoint}: Tri-CPM-LSTM needs video, which {', '.join(blind)} lack")
     if is_tri_cpm_lstm(checkpoint):
         if rows and list(rows) != [TRI_CPM_LSTM]:
-            from synthcap.errors import ConfigError
-
             raise ConfigError(f"--rows: a Tri-CPM-LSTM checkpoint gives only the row {TRI_CPM_LSTM!r}, asked {list(rows)}")
         model, chosen = load_tri_cpm_lstm(checkpoint), (TRI_CPM_LSTM,)
         predict = lambda take: tuple({TRI_CPM_LSTM: x} for x in tri_cpm_lstm_trusted(take, model))  # noqa: E731
     else:
-        from synthcap.predict.pipeline import PipelineCheckpoints, PosePipeline
+        from synthcap.predict.pipeline import PipelineCheckpoints, PosePipeline  # deferred: torch is heavy
 
         found = PipelineCheckpoints.from_checkpoint(checkpoint)
         pipeline = PosePipeline.load(found)
@@ -78,8 +90,7 @@ def predict_trusted_rows(takes, checkpoint: str | Path, rows: Sequence[str] | No
 
 def _imu_rows(chosen: tuple[str, ...], asked: bool, blind: list[str], log: Callable[[str], None]) -> tuple[str, ...]:
     """The rows of ``chosen`` that takes without cameras allow (the IMU rows)."""
-    from synthcap.errors import ConfigError
-    from synthcap.eval.totalcapture_eval import IMU_ROWS
+    from synthcap.eval.totalcapture_eval import IMU_ROWS  # deferred: h5py, cv2, mujoco are heavy
 
     vision = [r for r in chosen if r not in IMU_ROWS]
     kept = tuple(r for r in chosen if r in IMU_ROWS)
@@ -92,7 +103,7 @@ def _imu_rows(chosen: tuple[str, ...], asked: bool, blind: list[str], log: Calla
 
 
 def add_predict_rows_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``predict-rows`` subcommand (sets ``func``)."""
+    """Add the ``predict-rows`` subcommand (sets ``func``) to ``subparsers``; returns its parser."""
     p = subparsers.add_parser(
         "predict-rows", help="predict a checkpoint's evaluation rows over a folder of takes, a take at a time",
         description="The rows a stage checkpoint gives (PVH, PVH-LSTM, Solved IMU, IMU-LSTM, Averaged fusion, "
@@ -108,6 +119,8 @@ def add_predict_rows_parser(subparsers: argparse._SubParsersAction) -> argparse.
 
 
 def run_predict_rows(args: argparse.Namespace) -> int:
+    """``synthcap predict-rows`` with the parsed ``args``: write the rows' predictions files; returns 0."""
+    # deferred: torch is heavy (keeps the CLI parser light)
     from synthcap.predict.cli_infer import output_paths
     from synthcap.predict.pipeline import write_predictions
 

@@ -11,13 +11,26 @@ evaluate --predictions NAME=FILE`` reads): with one row, ``--out`` itself; with 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
 from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from synthcap.data.hdf5_take import open_take, take_paths
+from synthcap.errors import ConfigError
+from synthcap.predict.pipeline import ROWS, PipelineCheckpoints, PosePipeline, row_file_name, write_predictions
+from synthcap.predict.speed import NET_PARTS, check_speed_options, speed_up
+from synthcap.predict.vision_process import VisionProcess, parts_left_here
+from synthcap.validity import concatenate
 
 SOLVE_METHODS = ("full", "orientation")  # synthcap.solve.take_solve.METHODS (not imported: keeps --help light)
 
 
 def add_infer_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``infer`` subcommand (sets ``func``)."""
+    """Add the ``infer`` subcommand (sets ``func``) to ``subparsers``; returns its parser."""
     p = subparsers.add_parser(
         "infer", help="run the fusion pipeline frame by frame over takes and write the estimated joints",
         description="Streams every frame of every take through the pipeline of the checkpoints: the PVH from "
@@ -55,19 +68,20 @@ def add_infer_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
 
 
 def run_infer(args: argparse.Namespace) -> int:
-    import contextlib
-    import dataclasses
+    """``synthcap infer``: stream every take of ``args.takes`` through the pipeline and write
+    each row's joints (world metres) and trust as ``--predictions`` files.
 
-    import torch
-    from tqdm import tqdm
+    Args:
+        args: the parsed ``infer`` options.
 
-    from synthcap.data.hdf5_take import open_take, take_paths
-    from synthcap.errors import ConfigError
-    from synthcap.predict.pipeline import PipelineCheckpoints, PosePipeline, write_predictions
-    from synthcap.predict.speed import NET_PARTS, check_speed_options, speed_up
-    from synthcap.predict.vision_process import VisionProcess, parts_left_here
-    from synthcap.validity import concatenate
+    Returns:
+        0 (the exit status).
 
+    Raises:
+        ConfigError: bad options (``--imu-in-worker`` without ``--vision-process``, a speed
+            option refused, an unknown row).
+        InputFormatError: a bad checkpoint chain or take file.
+    """
     if args.imu_in_worker and not args.vision_process:
         raise ConfigError("--imu-in-worker goes with --vision-process")
     paths = take_paths(args.takes)
@@ -115,17 +129,22 @@ def run_infer(args: argparse.Namespace) -> int:
 
 
 def _stack(frames: list[dict], row: str):
-    import numpy as np
-
     return np.stack([f[row] for f in frames])
 
 
 def select_rows(available: tuple[str, ...], wanted: list[str] | None) -> tuple[str, ...]:
-    """The rows asked for (names or file slugs, any case), in pipeline order; ConfigError for
-    one the checkpoints cannot give."""
-    from synthcap.errors import ConfigError
-    from synthcap.predict.pipeline import ROWS, row_file_name
+    """The rows asked for, in pipeline order.
 
+    Args:
+        available: the rows the checkpoints give, in pipeline order.
+        wanted: row names or file slugs (any case); None or empty: every available row.
+
+    Returns:
+        The chosen rows, in the order of ``available``.
+
+    Raises:
+        ConfigError: an unknown row, or one the checkpoints cannot give.
+    """
     if not wanted:
         return available
     keys = {k: r for r in ROWS for k in (r.lower(), row_file_name(r))}
@@ -141,9 +160,15 @@ def select_rows(available: tuple[str, ...], wanted: list[str] | None) -> tuple[s
 
 
 def output_paths(out: Path, rows: tuple[str, ...]) -> dict[str, Path]:
-    """``--out`` for a single row, else ``<stem>_<row slug>.npz`` beside it."""
-    from synthcap.predict.pipeline import row_file_name
+    """Where each row's predictions go.
 
+    Args:
+        out: the ``--out`` ``.npz`` path.
+        rows: the rows written.
+
+    Returns:
+        Row -> path: ``out`` itself for a single row, else ``<stem>_<row slug>.npz`` beside it.
+    """
     if len(rows) == 1:
         return {rows[0]: out}
     return {row: out.with_name(f"{out.stem}_{row_file_name(row)}.npz") for row in rows}

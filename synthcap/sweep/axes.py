@@ -117,7 +117,7 @@ def _preset_path(name: str, kind: str) -> Path:
 
 
 def value_slug(value: Any) -> str:
-    """An axis value as a file-name part: ``2.0`` -> ``2``, ``(1, 3)`` -> ``1-3``, a preset path -> its stem."""
+    """The axis ``value`` as a file-name part: ``2.0`` -> ``2``, ``(1, 3)`` -> ``1-3``, a preset path -> its stem."""
     if isinstance(value, tuple):
         text = "-".join(map(str, value))
     elif isinstance(value, float):
@@ -215,7 +215,7 @@ def _vision_key(key: str, wrap: Callable[[Any], Any]) -> Callable[[dict, Any, Pa
 
 def _vision_identity(key: str, unwrap: Callable[[Any], Any]) -> Callable[[dict, list[dict]], Any]:
     def identity(test: dict, stages: list[dict]) -> Any:
-        from synthcap.synth.generate_config import VisionConfig
+        from synthcap.synth.generate_config import VisionConfig  # deferred: mujoco, cv2 are heavy
 
         value = test.get("vision", {}).get(key, getattr(VisionConfig(), key))
         return unwrap(value)
@@ -236,7 +236,7 @@ def _single(value: Any) -> Any:
 
 
 def _detector_miss(table: dict, value: float, presets: Path) -> dict:
-    from synthcap.vision.detector2d import detector_preset
+    from synthcap.vision.detector2d import detector_preset  # deferred: mujoco, cv2 are heavy
 
     vision = table.setdefault("vision", {})
     base = vision.get("detector", "openpose_like")
@@ -252,14 +252,25 @@ def _detector_miss(table: dict, value: float, presets: Path) -> dict:
 
 
 def _detector_miss_identity(test: dict, stages: list[dict]) -> float:
-    from synthcap.vision.detector2d import detector_preset
+    from synthcap.vision.detector2d import detector_preset  # deferred: mujoco, cv2 are heavy
 
     return detector_preset(test.get("vision", {}).get("detector", "openpose_like")).miss_visible
 
 
 def camera_subset(count_or_numbers: int | tuple[int, ...], available: int) -> tuple[int, ...]:
-    """0-based camera indices: a count spread evenly over the ring (``4`` of 8: 0, 2, 4, 6 =
-    cameras 1, 3, 5, 7, TotalCapture's odd cameras), or the given 1-based numbers."""
+    """0-based camera indices of a ``cameras`` axis value.
+
+    Args:
+        count_or_numbers: a count spread evenly over the ring (``4`` of 8: 0, 2, 4, 6 = cameras
+            1, 3, 5, 7, TotalCapture's odd cameras), or 1-based camera numbers.
+        available: the rig's number of cameras.
+
+    Returns:
+        The 0-based indices.
+
+    Raises:
+        ConfigError: more cameras, or a higher number, than the rig has.
+    """
     if isinstance(count_or_numbers, int):
         if count_or_numbers > available:
             raise ConfigError(f"cameras: {count_or_numbers} cameras asked, the rig has {available}")
@@ -274,7 +285,7 @@ def _rig_cameras(name: str) -> list[dict]:
 
 
 def _cameras_data(table: dict, value: Any, presets: Path) -> dict:
-    from synthcap.synth.synthesis import RANDOM_RIG
+    from synthcap.synth.synthesis import RANDOM_RIG  # deferred: mujoco is heavy
 
     cams = table.setdefault("cameras", {})
     rigs = []
@@ -311,7 +322,7 @@ def _voxels(table: dict, value: int, presets: Path) -> dict:
 
 
 def _voxels_identity(test: dict, stages: list[dict]) -> int:
-    from synthcap.synth.generate_config import OutputConfig
+    from synthcap.synth.generate_config import OutputConfig  # deferred: mujoco, cv2 are heavy
 
     return test.get("output", {}).get("pvh_resolution", OutputConfig().pvh_resolution)
 
@@ -329,7 +340,7 @@ def _stage_key(table_name: str, key: str) -> Callable[[dict, Any], dict]:
 
 
 def _lookback_identity(test: dict, stages: list[dict]) -> int | None:
-    from synthcap.models.config import model_preset
+    from synthcap.models.config import model_preset  # deferred: torch is heavy (the models package)
 
     values = {s.get("model", {}).get("temporal", {}).get("lookback", model_preset(s.get("size", "small"), "temporal").lookback)
               for s in stages if s.get("stage") in TEMPORAL_STAGES}
@@ -390,7 +401,7 @@ AXES: dict[str, Axis] = {a.name: a for a in (
 
 
 def axis(name: str, where: str = "sweep spec") -> Axis:
-    """The axis kind ``name`` (ConfigError naming the allowed ones)."""
+    """The axis kind ``name`` (ConfigError naming ``where`` and the allowed ones)."""
     if name not in AXES:
         raise ConfigError(f"{where}: unknown axis {name!r}; axes: {', '.join(AXES)}")
     return AXES[name]

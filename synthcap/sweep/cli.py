@@ -12,9 +12,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from synthcap.sweep.cells import data_jobs, plan
+from synthcap.sweep.engine import Engine
+from synthcap.sweep.run import run_sweep
+from synthcap.sweep.spec import load_spec
+
 
 def add_engine_arguments(p: argparse.ArgumentParser) -> None:
-    """``--ray``, ``--processes``, ``--cpus``: shared by ``sweep`` and ``generate --ray``."""
+    """Add ``--ray``, ``--processes``, ``--cpus`` to the parser ``p`` (shared by ``sweep`` and ``generate --ray``)."""
     p.add_argument("--ray", default=None, metavar="auto|ADDRESS", help="run on an existing Ray cluster: 'auto' (the one "
                    "this machine joined with 'ray start') or its address (HOST:PORT, ray://HOST:PORT); default: a local "
                    "Ray instance on this machine")
@@ -24,14 +29,12 @@ def add_engine_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def engine_from_args(args: argparse.Namespace):
-    """The :class:`~synthcap.sweep.engine.Engine` the options ask for."""
-    from synthcap.sweep.engine import Engine
-
+    """The :class:`~synthcap.sweep.engine.Engine` the parsed ``args`` ask for (``--ray``, ``--processes``, ``--cpus``)."""
     return Engine(address=args.ray, processes=args.processes, num_cpus=args.cpus)
 
 
 def add_sweep_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``sweep`` subcommand (sets ``func``)."""
+    """Add the ``sweep`` subcommand (sets ``func``) to ``subparsers``; returns its parser."""
     p = subparsers.add_parser(
         "sweep", help="run a sweep (one or two axes x seeds) of generate -> predict -> evaluate (or retrain) cells "
         "on Ray: CSV, paper-layout tables, plots",
@@ -52,10 +55,7 @@ def add_sweep_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
 
 
 def run_sweep_command(args: argparse.Namespace) -> int:
-    from synthcap.sweep.cells import data_jobs, plan
-    from synthcap.sweep.run import run_sweep
-    from synthcap.sweep.spec import load_spec
-
+    """``synthcap sweep`` with the parsed ``args`` (``--dry-run``: list the cells and data jobs only); returns 0."""
     spec = load_spec(args.spec)
     engine = engine_from_args(args)
     if args.dry_run:

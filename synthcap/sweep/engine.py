@@ -18,11 +18,14 @@ once the jobs it waits for are done. Either way results come back in completion 
 from __future__ import annotations
 
 import ctypes
+import multiprocessing as mp
 import os
 import signal
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator
+
+from tqdm import tqdm
 
 from synthcap.errors import ConfigError, SynthcapError
 
@@ -76,13 +79,14 @@ class Engine:
 
     @property
     def uses_ray(self) -> bool:
+        """True unless the engine runs plain processes (``processes``)."""
         return not self.processes
 
     @property
     def cpus(self) -> int:
         """CPUs of the local instance or pool (a cluster's: its total)."""
         if self.uses_ray:
-            import ray
+            import ray  # deferred: ray is heavy
 
             return int(ray.cluster_resources().get("CPU", 1))
         return self.num_cpus or len(os.sched_getaffinity(0))
@@ -93,11 +97,9 @@ class Engine:
         if self.processes:
             if self.address is not None:
                 raise ConfigError("--processes runs on this machine: it takes no --ray address")
-            import multiprocessing as mp
-
             self._pool = ProcessPoolExecutor(self.cpus, mp_context=mp.get_context("spawn"), initializer=_process_init)
             return self
-        import ray  # lazily: see the module doc
+        import ray  # deferred: ray is heavy (see the module doc)
 
         if not ray.is_initialized():
             env = {"env_vars": {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}}
@@ -116,7 +118,7 @@ class Engine:
             self._pool.shutdown(wait=exc[0] is None, cancel_futures=True)
             self._pool = None
         if self._started:
-            import ray
+            import ray  # deferred: ray is heavy
 
             ray.shutdown()
             self._started = False
@@ -124,10 +126,21 @@ class Engine:
     def submit(self, name: str, fn: Callable, *args: Any, cpus: float = 1, gpus: float = 0,
                after: tuple[Job, ...] = ()) -> Job:
         """Run ``fn(*args)`` as a job needing ``cpus`` / ``gpus`` once the jobs ``after`` are done.
-        ``fn`` must be importable (a module-level function) and its arguments picklable."""
+
+        Args:
+            name: the job's name (in errors and Ray's dashboard).
+            fn: an importable (module-level) function.
+            *args: its arguments, picklable.
+            cpus: the CPUs the job declares (Ray resources).
+            gpus: the GPUs it declares (fractions allowed).
+            after: the jobs that must finish first.
+
+        Returns:
+            The :class:`Job`.
+        """
         job = Job(name, fn, args, cpus, gpus, tuple(after))
         if self.uses_ray:
-            import ray
+            import ray  # deferred: ray is heavy
 
             remote = ray.remote(_call).options(num_cpus=cpus, num_gpus=gpus, name=name, max_retries=0)
             job.handle = remote.remote(fn, args, *(j.handle for j in after))
@@ -137,8 +150,11 @@ class Engine:
         return job
 
     def as_completed(self, jobs: list[Job] | None = None) -> Iterator[tuple[Job, Any]]:
-        """``(job, result)`` as the jobs finish; a failed job raises :class:`JobError` (its
-        error's message) once the jobs running beside it are cancelled."""
+        """``(job, result)`` as the jobs finish (``jobs``: those, default every submitted one).
+
+        Raises:
+            JobError: a job failed (its error's message), once the jobs running beside it are cancelled.
+        """
         pending = list(self._jobs if jobs is None else jobs)
         try:
             while pending:
@@ -149,7 +165,7 @@ class Engine:
 
     def _next(self, pending: list[Job]) -> Iterator[tuple[Job, Any]]:
         if self.uses_ray:
-            import ray
+            import ray  # deferred: ray is heavy
 
             ready, _ = ray.wait([j.handle for j in pending], num_returns=1)
             job = next(j for j in pending if j.handle == ready[0])
@@ -181,7 +197,7 @@ class Engine:
             if job.handle is None:
                 continue
             if self.uses_ray:
-                import ray
+                import ray  # deferred: ray is heavy
 
                 ray.cancel(job.handle, force=True)
             elif isinstance(job.handle, Future):
@@ -191,7 +207,7 @@ class Engine:
 def ray_bar_class():
     """Ray's tqdm (drawn by the driver of the Ray worker that makes it), announced when made:
     Ray leaves on screen a bar whose first message is its close (one that never moved)."""
-    from ray.experimental.tqdm_ray import tqdm
+    from ray.experimental.tqdm_ray import tqdm  # deferred: ray is heavy
 
     class AnnouncedBar(tqdm):
         def __init__(self, *args, **kwargs):
@@ -202,9 +218,8 @@ def ray_bar_class():
 
 
 def progress_bar(total: int, desc: str, ray_bars: bool, enabled: bool = True, position: int | None = None):
-    """A tqdm bar (Ray's when ``ray_bars``: :func:`ray_bar_class`), or a disabled one."""
-    from tqdm import tqdm
-
+    """A tqdm bar of ``total`` steps labelled ``desc`` at line ``position`` (Ray's when ``ray_bars``:
+    :func:`ray_bar_class`), or a disabled one when not ``enabled``."""
     if not enabled:
         return tqdm(total=total, desc=desc, disable=True)
     if ray_bars:

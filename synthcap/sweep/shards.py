@@ -10,16 +10,29 @@ rebuilt from every complete take at the end, with the shards' failed takes.
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Any
 
 from synthcap.errors import ConfigError
+from synthcap.sweep.engine import progress_bar, ray_bar_class
 
 
 def make_shard(config, out: str, shard: tuple[int, int], workers: int, strict: bool, ray_bars: bool) -> dict[str, Any]:
-    """Generate shard ``(i, N)`` of ``config`` into ``out`` (a job); returns its summary's fields."""
-    from synthcap.synth.generate import generate
-    from synthcap.sweep.engine import ray_bar_class
+    """Generate shard ``(i, N)`` of ``config`` into ``out`` (a job).
+
+    Args:
+        config: the generate config.
+        out: the output folder.
+        shard: ``(i, N)``, this shard of N.
+        workers: the shard's worker processes (1: in this process).
+        strict: stop at the first failed take.
+        ray_bars: show Ray's progress bar.
+
+    Returns:
+        The :class:`~synthcap.synth.generate.GenerateSummary` fields as a dict.
+    """
+    from synthcap.synth.generate import generate  # deferred: mujoco is heavy; synth.generate imports this module
 
     summary = generate(config, out, workers, shard, strict, progress=ray_bars, bar=ray_bar_class() if ray_bars else None,
                        desc=f"shard {shard[0]}/{shard[1]}: ", in_process=workers == 1)
@@ -31,12 +44,25 @@ def make_shard(config, out: str, shard: tuple[int, int], workers: int, strict: b
 def generate_with_engine(config, out: str | Path, engine, shards: int | None = None, workers: int = 1,
                          strict: bool = False, progress: bool = True):
     """Every take of ``config`` made by ``shards`` jobs of ``workers`` CPUs on ``engine``
-    (default: as many shards as the engine's CPUs hold); returns the
-    :class:`~synthcap.synth.generate.GenerateSummary` of them all."""
-    import time
+    (default: as many shards as the engine's CPUs hold).
 
-    from synthcap.synth.generate import GenerateSummary, write_index
-    from synthcap.sweep.engine import progress_bar
+    Args:
+        config: the generate config.
+        out: the output folder (its index is written once every shard is done).
+        engine: the Ray or process engine, started here.
+        shards: the number of jobs (None: the engine's CPUs // ``workers``).
+        workers: worker processes per shard.
+        strict: stop at the first failed take.
+        progress: show the bar over the shards.
+
+    Returns:
+        The :class:`~synthcap.synth.generate.GenerateSummary` of them all.
+
+    Raises:
+        ConfigError: ``workers`` or ``shards`` below 1.
+        JobError: a shard failed.
+    """
+    from synthcap.synth.generate import GenerateSummary, write_index  # deferred: as in make_shard
 
     if workers < 1 or (shards is not None and shards < 1):
         raise ConfigError(f"--workers and --ray-shards must be >= 1, got {workers} and {shards}")

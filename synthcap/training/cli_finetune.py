@@ -6,9 +6,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import torch
+
+from synthcap.datasets.totalcapture.options import TotalCaptureOptions
+from synthcap.datasets.totalcapture.protocol import Protocol, import_split, parse_cameras
+from synthcap.errors import ConfigError
+from synthcap.training.finetune import FinetuneConfig, run_finetune
+
 
 def add_finetune_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``finetune`` subcommand (sets ``func``)."""
+    """Add the ``finetune`` subcommand (sets ``func``) to ``subparsers``; returns its parser."""
     p = subparsers.add_parser(
         "finetune",
         help="fine-tune a synthetic-pretrained stage on the TotalCapture train split (or train it from scratch)",
@@ -51,16 +58,12 @@ def _csv(text: str) -> tuple[str, ...]:
 
 
 def training_takes(args: argparse.Namespace) -> list[str]:
-    """The take files to train on: ``--takes``, or the train split of ``--root`` imported."""
-    from synthcap.errors import ConfigError
-
+    """The take files to train on, from the parsed ``args``: ``--takes``, or the train split of
+    ``--root`` imported (into ``--cache``, default ``--out``/cache); ConfigError unless exactly one is given."""
     if bool(args.takes) == (args.root is not None):
         raise ConfigError("finetune: give either --root (the TotalCapture dataset) or --takes (imported take files)")
     if args.takes:
         return [str(t) for t in args.takes]
-    from synthcap.datasets.totalcapture.options import TotalCaptureOptions
-    from synthcap.datasets.totalcapture.protocol import Protocol, import_split, parse_cameras
-
     protocol = Protocol(split="train", subjects=_csv(args.subjects), cameras=parse_cameras(args.cameras),
                         frame_step=args.frame_step)
     options = TotalCaptureOptions(matte=args.matte, detections=args.detections, pvh=not args.no_pvh)
@@ -69,10 +72,7 @@ def training_takes(args: argparse.Namespace) -> list[str]:
 
 
 def run_finetune_command(args: argparse.Namespace) -> int:
-    import torch
-
-    from synthcap.training.finetune import FinetuneConfig, run_finetune
-
+    """``synthcap finetune`` with the parsed ``args``: fine-tune and print the final metrics; returns 0."""
     torch.set_flush_denormal(True)  # as synthcap train: sparse PVH products give subnormals
     config = FinetuneConfig(
         pretrained=str(args.checkpoint), train=tuple(training_takes(args)), out_dir=str(args.out),
