@@ -22,7 +22,7 @@ import pytest
 from synthcap.cli import main as synthcap_main
 from synthcap.errors import ConfigError
 from synthcap.sweep.cells import plan
-from synthcap.sweep.engine import Engine
+from synthcap.job_engine import Engine
 from synthcap.sweep.run import run_sweep
 from synthcap.sweep.spec import load_spec, spec_from_dict
 
@@ -235,7 +235,7 @@ def _toml(table: dict) -> str:
 def test_generate_with_ray_shards(local_ray, base, tmp_path):
     from synthcap.synth.generate_config import load_config, plan_takes
     from synthcap.data.hdf5_take import is_complete, take_spec_of
-    from synthcap.sweep.shards import generate_with_engine
+    from synthcap.synth.shards import generate_with_engine
 
     config_file = base["root"] / "two.toml"
     text = _generate_config(tmp_path / "one.toml", 2, "two", "procedural:walk?seconds=3&seed=5").read_text()

@@ -13,7 +13,7 @@ import argparse
 from pathlib import Path
 
 from synthcap.sweep.cells import data_jobs, plan
-from synthcap.sweep.engine import Engine
+from synthcap.job_engine import Engine
 from synthcap.sweep.run import run_sweep
 from synthcap.sweep.spec import load_spec
 
@@ -29,7 +29,7 @@ def add_engine_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def engine_from_args(args: argparse.Namespace):
-    """The :class:`~synthcap.sweep.engine.Engine` the parsed ``args`` ask for (``--ray``, ``--processes``, ``--cpus``)."""
+    """The :class:`~synthcap.job_engine.Engine` the parsed ``args`` ask for (``--ray``, ``--processes``, ``--cpus``)."""
     return Engine(address=args.ray, processes=args.processes, num_cpus=args.cpus)
 
 

@@ -24,7 +24,7 @@ from synthcap.assets import read_config_file
 from synthcap.errors import ConfigError, SynthcapError
 from synthcap.eval.predict_rows import predict_rows
 from synthcap.sweep.cells import Cell, DataJob, base_stage_tables, base_takes_complete
-from synthcap.sweep.engine import progress_bar, ray_bar_class
+from synthcap.job_engine import progress_bar, ray_bar_class
 from synthcap.sweep.results import summarise, write_result
 from synthcap.sweep.spec import TRI_CPM, SweepSpec
 from synthcap.sweep.stages import (

@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from synthcap.sweep.cells import Cell, base_stage_tables, base_tables, data_jobs, plan
-from synthcap.sweep.engine import Engine, progress_bar
+from synthcap.job_engine import Engine, progress_bar
 from synthcap.sweep.jobs import JobOptions, make_takes, prepare_base, run_cell
 from synthcap.sweep.results import CSV_FILE, read_result, results_csv
 from synthcap.sweep.spec import SweepSpec

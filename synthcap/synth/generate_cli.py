@@ -2,7 +2,7 @@
 
 Kept apart from :mod:`synthcap.synth.generate` so that building the CLI parser imports no
 simulator, and so that the generator does not import the Ray sharding
-(:mod:`synthcap.sweep.shards`), which itself runs :func:`~synthcap.synth.generate.generate`.
+(:mod:`synthcap.synth.shards`), which itself runs :func:`~synthcap.synth.generate.generate`.
 """
 
 from __future__ import annotations
@@ -63,8 +63,8 @@ def run_generate(args: argparse.Namespace) -> int:
     if args.ray is not None:
         if shard != (0, 1):
             raise SynthcapError("--shard i/N (array jobs) and --ray (Ray tasks) are two ways to split a dataset: use one")
-        from synthcap.sweep.engine import Engine  # deferred: only --ray needs the sweep engine
-        from synthcap.sweep.shards import generate_with_engine  # deferred: as the generator above
+        from synthcap.job_engine import Engine  # deferred: only --ray needs the sweep engine
+        from synthcap.synth.shards import generate_with_engine  # deferred: as the generator above
 
         engine = Engine(address=None if args.ray == "local" else args.ray)
         summary = generate_with_engine(config, args.out if args.out is not None else config.output.dir, engine,

@@ -22,8 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from synthcap.errors import ConfigError
-from synthcap.motion.joint_sets import TC21, TC21_PARENTS
-from synthcap.motion.skeleton import Skeleton
+from synthcap.motion.joint_sets import TC21, TC21_PARENTS, find_name_table
+from synthcap.motion.rest_frames import rest_frames
+from synthcap.motion.skeleton import Motion, Skeleton
 
 END_SITES: tuple[tuple[str, str], ...] = (
     ("HeadTop_End", "Head"),
@@ -162,8 +163,6 @@ def bone_classes(skeleton: Skeleton) -> tuple[str, ...]:
     the root and the joints above the rig's Hips), through the rig's name table: mapped joints
     by their TC21 name; joints below a hand, foot or head that extremity; other unmapped joints
     the class of their nearest mapped descendant (the trunk's when one of those is a trunk joint)."""
-    from synthcap.motion.joint_sets import find_name_table
-
     names = skeleton.names
     tc_of = {src: tc for tc, src in find_name_table(names).targets.items() if src in names}
     classes: list[str | None] = [None] * len(names)
@@ -190,8 +189,6 @@ def proportioned_skeleton(skeleton: Skeleton, scales: SegmentScales) -> Skeleton
 
 
 def _tpose_heights(skeleton: Skeleton) -> tuple[np.ndarray, tuple[str, ...]]:
-    from synthcap.motion.rest_frames import rest_frames
-
     canonical = rest_frames(skeleton).canonical_skeleton()
     return canonical.rest_positions()[:, 2], canonical.names
 
@@ -201,8 +198,6 @@ def standing_height(skeleton: Skeleton) -> float:
     (:mod:`synthcap.motion.rest_frames`), the floor at its lowest joint; a rig without a
     head-top end site (its highest point the Head joint) gets the head top from the Head
     joint's height at :data:`HEAD_TOP_FRACTION` of stature (Winter's skull base)."""
-    from synthcap.motion.joint_sets import find_name_table
-
     z, names = _tpose_heights(skeleton)
     floor = float(z.min())
     head = names.index(find_name_table(names).source("Head"))
@@ -213,8 +208,6 @@ def standing_height(skeleton: Skeleton) -> float:
 
 def hip_height(skeleton: Skeleton) -> float:
     """Height (m) of the hip joints above the floor in the canonical T-pose."""
-    from synthcap.motion.joint_sets import find_name_table
-
     z, names = _tpose_heights(skeleton)
     table = find_name_table(names)
     return float(np.mean([z[names.index(table.source(n))] for n in ("RightUpLeg", "LeftUpLeg")]) - z.min())
@@ -232,8 +225,6 @@ def performer_motion(motion, scales: SegmentScales):
     Returns:
         A new Motion on the proportioned skeleton.
     """
-    from synthcap.motion.skeleton import Motion
-
     skeleton = proportioned_skeleton(motion.skeleton, scales)
     legs = hip_height(skeleton) / hip_height(motion.skeleton)
     moved = Motion(skeleton, motion.root_positions * legs, motion.rotations, motion.fps, motion.name)

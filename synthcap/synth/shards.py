@@ -1,7 +1,7 @@
 """``synthcap generate CONFIG --ray [auto|ADDRESS]``: a large dataset's shards as Ray tasks.
 
 The takes are split as ``--shard i/N`` splits them (take ``k`` in shard ``k % N``), and shard
-``i`` is one job of the sweep engine (:class:`~synthcap.sweep.engine.Engine`) declaring the
+``i`` is one job of the job engine (:class:`~synthcap.job_engine.Engine`, as a sweep's cells) declaring the
 ``workers`` CPUs its generate pool uses, so a cluster runs ``N`` shards wherever it has CPUs.
 Every node writes into the same output folder (a shared file system); each take file is
 atomic and each shard resumable, so a rerun makes only what is missing. ``index.json`` is
@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from synthcap.errors import ConfigError
-from synthcap.sweep.engine import progress_bar, ray_bar_class
+from synthcap.job_engine import progress_bar, ray_bar_class
 
 
 def make_shard(config, out: str, shard: tuple[int, int], workers: int, strict: bool, ray_bars: bool) -> dict[str, Any]:
