@@ -305,3 +305,15 @@ def test_camera_counts_pick_totalcapture_odd_cameras():
     assert camera_subset(8, 8) == tuple(range(8)) and camera_subset((2, 5), 8) == (1, 4)
     with pytest.raises(ConfigError, match="the rig has 4"):
         camera_subset(6, 4)
+
+
+def test_a_derived_preset_is_loaded_back_so_a_bad_base_fails_at_planning(tmp_path):
+    from synthcap.assets import find
+    from synthcap.sweep.axes import AXES
+
+    base = tmp_path / "mine.toml"
+    base.write_text(find("imu", "xsens").read_text() + "\n[typo_section]\nx = 1\n")
+    with pytest.raises(ConfigError, match=r"mine_drift8\.toml: unknown key\(s\) typo_section"):
+        AXES["imu_drift"].data({"imu": {"presets": [str(base)]}}, 8.0, tmp_path / "presets")
+    good = AXES["imu_drift"].data({"imu": {"presets": ["xsens"]}}, 8.0, tmp_path / "presets")
+    assert Path(good["imu"]["presets"][0]).name == "xsens_drift8.toml"

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from synthcap.assets import asset_dir, read_toml
+from synthcap.assets import find, load, read_toml
 from synthcap.errors import ConfigError
 from synthcap.sweep.toml_write import write_toml
 from synthcap.vision.voxel_grid import RESOLUTION_RANGE
@@ -112,8 +112,9 @@ def _cameras(value: Any, where: str) -> int | tuple[int, ...]:
 
 # ---------------------------------------------------------------------- derived presets
 def _preset_path(name: str, kind: str) -> Path:
-    path = Path(name)
-    return path if path.suffix == ".toml" else asset_dir(kind) / f"{name}.toml"
+    """The raw TOML file of a preset (the table an axis edits into a derived preset), found as
+    every asset is (:func:`synthcap.assets.find`: a shipped name or a path)."""
+    return find(kind, name)
 
 
 def value_slug(value: Any) -> str:
@@ -130,7 +131,9 @@ def value_slug(value: Any) -> str:
 def _derived(presets: Path, kind: str, base: str, tag: str, value: Any, edit: Callable[[dict], None],
              what: str) -> str:
     """The preset ``base`` (name or path) with ``edit`` applied, written to
-    ``presets/<kind>/<base>_<tag><value>.toml``; ``base`` itself when ``edit`` changes nothing."""
+    ``presets/<kind>/<base>_<tag><value>.toml`` and loaded back through :func:`synthcap.assets.load`
+    (an axis value the preset's own checks refuse fails here, naming the derived file);
+    ``base`` itself when ``edit`` changes nothing."""
     table = read_toml(_preset_path(base, kind), what)
     derived = copy.deepcopy(table)
     edit(derived)
@@ -141,6 +144,7 @@ def _derived(presets: Path, kind: str, base: str, tag: str, value: Any, edit: Ca
         derived["name"] = name
     path = write_toml(presets / kind / f"{name}.toml", derived,
                       f"{what} derived by synthcap sweep: {base} with {tag} = {value}")
+    load(kind, path)
     return str(path.resolve())
 
 
@@ -165,7 +169,7 @@ def _scale_drift(preset: dict, factor: float) -> None:
 
 # The reference disturbance for presets without dipoles: the harsh preset's two objects.
 def _reference_dipoles(preset: dict) -> list[dict]:
-    return preset.get("dipoles") or read_toml(asset_dir("imu") / "harsh.toml", "IMU preset")["dipoles"]
+    return preset.get("dipoles") or read_toml(find("imu", "harsh"), "IMU preset")["dipoles"]
 
 
 def _scale_dipoles(preset: dict, factor: float) -> None:
