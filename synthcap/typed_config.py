@@ -91,7 +91,9 @@ def one_of(choices: tuple[str, ...], default: Any = dataclasses.MISSING) -> Any:
 
 
 def to_table(obj: Any) -> dict[str, Any]:
-    """A dataclass as plain dicts and lists (tuples as lists), for TOML/JSON, checkpoints and logs."""
+    """The dataclass instance ``obj`` as plain dicts and lists (nested dataclasses as dicts, tuples
+    as lists), for TOML/JSON, checkpoints and logs; TypeError (from :func:`dataclasses.asdict`)
+    if ``obj`` is not a dataclass instance."""
 
     def plain(v: Any) -> Any:
         if isinstance(v, (tuple, list)):

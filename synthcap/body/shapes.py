@@ -129,6 +129,18 @@ def random_body_shape(base: BodyShape, rng: np.random.Generator, girth_sd: float
     The overall factor has log-sd ``girth_sd``, the per-field ones ``girth_sd / 2``;
     factors are clipped to [0.6, 1.6] so a body never degenerates. Heights are unchanged
     (vary height with :func:`random_height` and :func:`scale_to_height`).
+
+    Args:
+        base: the shape whose size fields (:func:`size_fields`, metres) are scaled.
+        rng: the generator (the overall draw first, then one per field).
+        girth_sd: log-space standard deviation of the overall factor.
+
+    Returns:
+        A new shape named ``<base.name>~random``.
+
+    Raises:
+        ConfigError: a scaled girth exceeds the :class:`BodyShape` bound (``MAX_SIZE_RATIO`` x
+            ``reference_height``).
     """
     fields = size_fields()
     overall = rng.normal(0.0, girth_sd)
@@ -139,7 +151,8 @@ def random_body_shape(base: BodyShape, rng: np.random.Generator, girth_sd: float
 
 
 def random_height(base: BodyShape, rng: np.random.Generator, height_sd: float = 0.04) -> float:
-    """A seeded random standing height (metres) around ``base.suggested_height`` (log-sd ``height_sd``)."""
+    """A random standing height (metres): the suggested height of ``base`` times a log-normal factor of
+    log-sd ``height_sd`` drawn from ``rng`` (one normal draw)."""
     return float(base.suggested_height * np.exp(rng.normal(0.0, height_sd)))
 
 
@@ -157,5 +170,6 @@ def scale_to_height(skeleton: Skeleton, height: float) -> Skeleton:
 
 
 def fit_skeleton(skeleton: Skeleton, shape: BodyShape) -> Skeleton:
-    """``skeleton`` scaled to the shape's suggested height (e.g. child-sized for ``"child"``)."""
+    """``skeleton`` scaled (:func:`scale_to_height`) to ``shape``'s suggested height (e.g. child-sized
+    for ``"child"``); ConfigError if the skeleton has zero standing height."""
     return scale_to_height(skeleton, shape.suggested_height)

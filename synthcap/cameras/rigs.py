@@ -155,6 +155,19 @@ def load_rig(name_or_path: str | Path, width: int | None = None, height: int | N
     """Cameras of a rig, with intrinsics rescaled to ``width x height`` (default: native).
 
     Example: ``load_rig("totalcapture", 480, 270)`` gives the 8 studio cameras at 480x270.
+
+    Args:
+        name_or_path: a built-in rig name or a rig TOML file (:func:`read_rig`).
+        width, height: image size (px); a missing side keeps the first camera's aspect
+            ratio, both missing the native size.
+
+    Returns:
+        The rig's cameras, every one rescaled to the same size (focal lengths and principal
+        points in px scale with it; extrinsics unchanged).
+
+    Raises:
+        ConfigError: an unknown rig name or an invalid file (naming the file and key), or a
+            size below 1 px.
     """
     rig = read_rig(name_or_path)
     size = _resolution(rig.cameras[0], width, height)

@@ -90,8 +90,9 @@ def draw_skeleton(image: np.ndarray, pixels: np.ndarray, bones: Sequence[tuple[i
 
 
 def project_skeleton(camera: Camera, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pixels ``(J, 2)`` of world joints ``(J, 3)`` (metres) and which are drawable ``(J,)``:
-    finite and in front of the camera (distortion included, :meth:`Camera.project`)."""
+    """Pixels ``(J, 2)`` of world ``joints`` ``(J, 3)`` (Z-up, metres) seen by ``camera``, and which
+    are drawable ``(J,)`` (bool): finite and in front of the camera (distortion included,
+    :meth:`Camera.project`; a non-finite joint is projected from the origin, so use the mask)."""
     joints = np.asarray(joints, dtype=np.float64)
     finite = np.isfinite(joints).all(-1)
     proj = camera.project(np.where(finite[:, None], joints, 0.0))

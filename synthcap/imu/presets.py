@@ -38,7 +38,18 @@ def load_preset(name_or_path: str | Path) -> ImuConfig:
 
 def preset_from_table(data: dict[str, Any], path: Path) -> ImuConfig:
     """The ``"imu"`` parser of :mod:`synthcap.assets`: :func:`config_from_dict` with ``name``
-    defaulting to the file stem."""
+    defaulting to the file stem.
+
+    Args:
+        data: the file's parsed top-level table.
+        path: the file, named in messages and giving the default ``name``.
+
+    Returns:
+        The validated config.
+
+    Raises:
+        ConfigError: naming the file and the dotted key, for an unknown key or a bad value.
+    """
     table = {"name": path.stem, **data} if isinstance(data, dict) else data
     return config_from_dict(table, where=str(path))
 

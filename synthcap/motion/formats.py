@@ -336,7 +336,7 @@ def _format_of_path(path: Path) -> MotionFormat:
 
 
 def source_files(source: str | Path) -> tuple[Path, ...]:
-    """The files a motion source reads, as its format resolves them (the ASF beside an AMC, the
+    """The files the motion source ``source`` (a path or source string) reads, as its format resolves them (the ASF beside an AMC, the
     two ground-truth files of a TotalCapture folder, the HDF5 file of ``traj.h5#clip``): what a
     take's record of its inputs hashes. Empty for a ``prefix:`` source; files that do not exist,
     or a source that does not resolve, are left out (the motion's import reports them)."""

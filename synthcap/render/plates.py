@@ -104,7 +104,17 @@ def available_plates() -> list[str]:
 
 
 def read_plate(name_or_path: str | Path) -> PlateSpec:
-    """A shipped plate (``"studio"``, ``"outdoor"``) or a plate TOML file by path, through :func:`synthcap.assets.load`."""
+    """A shipped plate (``"studio"``, ``"outdoor"``) or a plate TOML file by path, through :func:`synthcap.assets.load`.
+
+    Args:
+        name_or_path: a shipped plate's name (:func:`available_plates`) or a path to a plate TOML file.
+
+    Returns:
+        The validated plate.
+
+    Raises:
+        ConfigError: naming the file and the key, for an unknown name or an invalid file.
+    """
     return assets.load("plates", name_or_path)
 
 
@@ -152,7 +162,8 @@ def _value_noise(rng: np.random.Generator, size: int, period: int) -> np.ndarray
 
 
 def texture_image(spec: TextureSpec, rng: np.random.Generator) -> np.ndarray:
-    """The texture as ``(size, size, 3)`` uint8 RGB, from ``rng`` (same seed, same image)."""
+    """The texture ``spec`` as ``(size, size, 3)`` uint8 RGB (``base``/``accent`` colours in [0, 1]
+    scaled to 0-255), its noise drawn from ``rng`` (same seed, same image)."""
     n = spec.size
     base, accent = np.asarray(spec.base, np.float32), np.asarray(spec.accent, np.float32)
     if spec.kind == "noise":
@@ -172,7 +183,7 @@ def texture_image(spec: TextureSpec, rng: np.random.Generator) -> np.ndarray:
 
 
 def png_bytes(rgb: np.ndarray) -> bytes:
-    """PNG file contents of an ``(H, W, 3)`` uint8 RGB image."""
+    """PNG file contents of ``rgb``, an ``(H, W, 3)`` uint8 RGB image (RuntimeError if OpenCV cannot encode it)."""
     ok, buf = cv2.imencode(".png", np.ascontiguousarray(rgb[..., ::-1]))
     if not ok:
         raise RuntimeError("PNG encoding failed")
@@ -183,6 +194,13 @@ def add_plate(mjcf_root: Any, spec: PlateSpec, seed: int = 0) -> None:
     """Add the plate's textures, materials, geoms and lights to a dm_control mjcf model.
 
     ``seed`` drives the procedural textures and the tree-line heights.
+
+    Args:
+        mjcf_root: the ``dm_control.mjcf`` root element, changed in place: ``plate_*`` assets
+            and world-body geoms (render group ``BACKDROP_GROUP``, no collisions) and lights, its
+            headlight, and a gradient skybox if the plate sets both sky colours.
+        spec: the plate (world Z up, metres).
+        seed: the seed of the generator of the textures and tree heights.
     """
     from dm_control import mjcf
 

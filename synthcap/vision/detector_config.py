@@ -86,10 +86,12 @@ class KeypointOffsets:
 
     @staticmethod
     def kinds() -> tuple[str, ...]:
+        """The joint kinds with an offset field (``"pelvis"`` ... ``"ankle"``), in field order."""
         return tuple(f.name for f in dataclasses.fields(KeypointOffsets) if f.name != "performer_sd")
 
     @property
     def active(self) -> bool:
+        """True if any offset is non-zero or ``performer_sd`` > 0 (the offsets change detections)."""
         return self.performer_sd > 0 or any(any(getattr(self, k)) for k in self.kinds())
 
 
@@ -243,14 +245,36 @@ def config_from_dict(data: dict, where: str = "detector config") -> DetectorConf
 
 def preset_from_table(data: dict[str, Any], path: Path) -> DetectorConfig:
     """The ``"detectors"`` parser of :mod:`synthcap.assets`: :func:`config_from_dict` with
-    ``name`` defaulting to the file stem."""
+    ``name`` defaulting to the file stem.
+
+    Args:
+        data: the file's parsed top-level table.
+        path: the file, named in messages and giving the default ``name``.
+
+    Returns:
+        The validated config.
+
+    Raises:
+        ConfigError: naming the file and the dotted key, for an unknown key or a bad value.
+    """
     table = {"name": path.stem, **data} if isinstance(data, dict) else data
     return config_from_dict(table, str(path))
 
 
 def load_detector_config(name_or_path: str | Path) -> DetectorConfig:
     """A shipped preset (``"perfect"``, ``"openpose_like"``, ``"noisy"``, ``"realistic"``) or a
-    detector TOML file by path, through :func:`synthcap.assets.load` (``name``: the file stem)."""
+    detector TOML file by path, through :func:`synthcap.assets.load` (``name``: the file stem).
+
+    Args:
+        name_or_path: a shipped preset's name (:func:`detector_preset_names`) or a path to a
+            detector TOML file.
+
+    Returns:
+        The validated config.
+
+    Raises:
+        ConfigError: naming the file and the dotted key, for an unknown name or an invalid file.
+    """
     return assets.load("detectors", name_or_path)
 
 
@@ -278,7 +302,8 @@ DETECTOR_PRESETS: Mapping[str, DetectorConfig] = _Presets()
 
 
 def detector_preset(name: str | Path) -> DetectorConfig:
-    """:func:`load_detector_config`, a shipped preset read once (:data:`DETECTOR_PRESETS`)."""
+    """:func:`load_detector_config` of ``name`` (a shipped preset's name or a file path); a
+    shipped preset is read once and cached (:data:`DETECTOR_PRESETS`). ConfigError as there."""
     if isinstance(name, str) and name in DETECTOR_PRESETS:
         return DETECTOR_PRESETS[name]
     return load_detector_config(name)

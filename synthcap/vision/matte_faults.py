@@ -511,7 +511,9 @@ def available_fault_presets() -> tuple[str, ...]:
 
 
 def preset_from_table(data: dict[str, Any], path: Path) -> MatteFaultConfig:
-    """The ``"vision"`` parser of :mod:`synthcap.assets` (:func:`fault_config_from_dict`)."""
+    """The ``"vision"`` parser of :mod:`synthcap.assets`: :func:`fault_config_from_dict` of the
+    file's parsed table ``data``, with ``path`` named in messages and its stem the default ``name``;
+    ConfigError as there."""
     return fault_config_from_dict(data, str(path))
 
 

@@ -147,11 +147,24 @@ class SegmentScales:
     foot: float = 1.0
 
     def as_dict(self) -> dict[str, float]:
+        """The factors keyed by segment class, in :data:`SEGMENT_CLASSES` order."""
         return {c: float(getattr(self, c)) for c in SEGMENT_CLASSES}
 
 
 def sample_segment_scales(rng: np.random.Generator, sd: float) -> SegmentScales:
-    """Independent log-normal factors of log-sd ``sd`` per class, clipped to [0.8, 1.25]."""
+    """Independent log-normal factors of log-sd ``sd`` per class, clipped to [0.8, 1.25].
+
+    Args:
+        rng: the generator the factors are drawn from (one normal draw per class, in
+            :data:`SEGMENT_CLASSES` order; none when ``sd`` is 0).
+        sd: log-space standard deviation, in [0, 0.2]; 0 gives all factors 1.
+
+    Returns:
+        The sampled :class:`SegmentScales`.
+
+    Raises:
+        ConfigError: ``sd`` is not finite or outside [0, 0.2].
+    """
     if not (np.isfinite(sd) and 0 <= sd <= 0.2):
         raise ConfigError(f"segment proportion sd must lie in [0, 0.2], got {sd!r}")
     draws = np.clip(np.exp(rng.normal(0.0, sd, len(SEGMENT_CLASSES))), 0.8, 1.25) if sd > 0 else np.ones(len(SEGMENT_CLASSES))
@@ -182,7 +195,20 @@ def bone_classes(skeleton: Skeleton) -> tuple[str, ...]:
 
 def proportioned_skeleton(skeleton: Skeleton, scales: SegmentScales) -> Skeleton:
     """``skeleton`` with every bone scaled by its class's factor (:func:`bone_classes`); root
-    bones by the mean of the thigh and shank factors (the hips' height follows the legs)."""
+    bones by the mean of the thigh and shank factors (the hips' height follows the legs).
+
+    Args:
+        skeleton: any rig :func:`~synthcap.motion.joint_sets.find_name_table` recognises
+            (offsets in metres, parent frame).
+        scales: the factor of each segment class.
+
+    Returns:
+        A new Skeleton with the same names, parents and end sites, each offset ``(3,)``
+        multiplied by its bone's factor (directions unchanged).
+
+    Raises:
+        NameTableError: no joint-name table matches ``skeleton``'s names.
+    """
     factor = {**scales.as_dict(), "root": 0.5 * (scales.thigh + scales.shank)}
     k = np.array([factor[c] for c in bone_classes(skeleton)])
     return Skeleton(skeleton.names, skeleton.parents, skeleton.offsets * k[:, None], skeleton.is_end_site)
@@ -207,7 +233,8 @@ def standing_height(skeleton: Skeleton) -> float:
 
 
 def hip_height(skeleton: Skeleton) -> float:
-    """Height (m) of the hip joints above the floor in the canonical T-pose."""
+    """Height (m) of the hip joints of ``skeleton`` above the floor in the canonical T-pose: the
+    mean of the two UpLeg joints' heights above the lowest joint."""
     z, names = _tpose_heights(skeleton)
     table = find_name_table(names)
     return float(np.mean([z[names.index(table.source(n))] for n in ("RightUpLeg", "LeftUpLeg")]) - z.min())

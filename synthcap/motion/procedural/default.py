@@ -20,6 +20,20 @@ def default_motion(
 
     ``seconds`` defaults per kind (:data:`DEFAULT_SECONDS`); the ROM take needs about 100 s
     to fit all its moves and says so (ConfigError) if given less.
+
+    Args:
+        kind: ``"tpose"``, ``"rom"``, ``"walk"`` or ``"random"``.
+        seconds: duration (s); None for the kind's default. The walk needs >= 3 s.
+        seed: the kind's random seed (ignored by the T-pose); same seed, same arrays.
+        skeleton: a TC21 skeleton with a T-pose rest pose; the default skeleton if None.
+
+    Returns:
+        The Motion (Z-up world, metres, 60 Hz), named ``procedural:<kind>...``.
+
+    Raises:
+        ConfigError: unknown ``kind``, ``seconds`` too short for the kind, a skeleton that
+            does not start with the TC21 joints, or a walk whose foot plan the legs cannot reach.
+        SynthcapError: the random motion could not keep its legs apart (``kind="random"``).
     """
     if kind not in KINDS:
         raise ConfigError(f"default_motion: unknown kind {kind!r}; expected one of {', '.join(KINDS)}")

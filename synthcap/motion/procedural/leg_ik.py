@@ -26,10 +26,12 @@ class LegGeometry:
 
     @property
     def thigh(self) -> float:
+        """Thigh length (metres): hip joint to knee."""
         return float(np.linalg.norm(self.knee_offset))
 
     @property
     def shin(self) -> float:
+        """Shin length (metres): knee to ankle."""
         return float(np.linalg.norm(self.ankle_offset))
 
     def reach(self, min_knee_flexion: float) -> float:

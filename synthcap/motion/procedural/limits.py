@@ -110,7 +110,8 @@ def _signs(name: str) -> np.ndarray:
 
 
 def require_tc21(skeleton: Skeleton) -> None:
-    """Raise :class:`ConfigError` unless the skeleton's first 21 joints are TC21 in order."""
+    """Raise :class:`ConfigError` unless the first 21 joints of ``skeleton`` are TC21 in order;
+    the message names the first joint index that differs."""
     head = skeleton.names[: len(TC21)]
     if head != TC21:
         bad = next((i for i, (a, b) in enumerate(zip(head, TC21)) if a != b), len(head))
@@ -122,25 +123,27 @@ def require_tc21(skeleton: Skeleton) -> None:
 
 
 def joint_rotation(name: str, angles: np.ndarray) -> np.ndarray:
-    """Local wxyz rotations ``(..., 4)`` of joint ``name`` from its anatomical angles ``(..., 3)`` (radians)."""
+    """Local wxyz rotations ``(..., 4)`` of TC21 joint ``name`` from its anatomical ``angles`` ``(..., 3)``
+    (radians, in the joint's Euler order; left joints mirrored, see the module docstring)."""
     return rotations.from_euler(np.asarray(angles, dtype=np.float64) * _signs(name), JOINT_LIMITS[name].order)
 
 
 def joint_angles(name: str, local: np.ndarray) -> np.ndarray:
-    """Anatomical angles ``(..., 3)`` (radians) of joint ``name``'s local rotations ``(..., 4)``."""
+    """Anatomical angles ``(..., 3)`` (radians) of TC21 joint ``name``'s ``local`` wxyz rotations ``(..., 4)``."""
     local = np.asarray(local, dtype=np.float64)
     e = Rotation.from_quat(local.reshape(-1, 4), scalar_first=True).as_euler(JOINT_LIMITS[name].order)
     return (e * _signs(name)).reshape(local.shape[:-1] + (3,))
 
 
 def anatomical_to_local(angles: np.ndarray) -> np.ndarray:
-    """Local wxyz rotations ``(..., 21, 4)`` of TC21 joints from anatomical angles ``(..., 21, 3)`` (radians)."""
+    """Local wxyz rotations ``(..., 21, 4)`` of the TC21 joints from anatomical ``angles`` ``(..., 21, 3)`` (radians)."""
     angles = np.asarray(angles, dtype=np.float64)
     return np.stack([joint_rotation(n, angles[..., j, :]) for j, n in enumerate(TC21)], axis=-2)
 
 
 def local_to_anatomical(local: np.ndarray) -> np.ndarray:
-    """Anatomical angles ``(..., 21, 3)`` (radians) of the first 21 local rotations ``(..., J, 4)``."""
+    """Anatomical angles ``(..., 21, 3)`` (radians) of the first 21 ``local`` wxyz rotations ``(..., J, 4)``
+    (J >= 21, TC21 order)."""
     local = np.asarray(local, dtype=np.float64)
     return np.stack([joint_angles(n, local[..., j, :]) for j, n in enumerate(TC21)], axis=-2)
 

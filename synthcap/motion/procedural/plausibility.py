@@ -18,12 +18,20 @@ LEG_RADIUS = 0.06  # metres, capsule radius of thighs and shins for the self-pen
 
 
 def floor_clearance(motion: Motion) -> np.ndarray:
-    """``(T,)`` lowest height over all joints and end sites per frame (metres)."""
+    """``(T,)`` lowest world height (metres, z) over all joints and end sites of ``motion`` per frame."""
     return motion.joint_positions()[..., 2].min(axis=1)
 
 
 def segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
-    """Shortest distance between segments ``p0-p1`` and ``q0-q1`` (arrays ``(..., 3)``)."""
+    """Shortest distance between segments ``p0``-``p1`` and ``q0``-``q1``.
+
+    Args:
+        p0, p1: ``(..., 3)`` end points of the first segments.
+        q0, q1: ``(..., 3)`` end points of the second segments (broadcast against the first).
+
+    Returns:
+        ``(...)`` distances, in the unit of the points.
+    """
     d1, d2, r = p1 - p0, q1 - q0, p0 - q0
     a = np.sum(d1 * d1, -1)
     e = np.sum(d2 * d2, -1)
@@ -40,10 +48,14 @@ def segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndar
 
 
 def leg_clearance(motion: Motion) -> np.ndarray:
-    """``(T,)`` smallest axis distance between a left and a right leg segment (thigh, shin).
+    """``(T,)`` smallest axis distance (metres) between a left and a right leg segment (thigh, shin).
 
     Legs modelled as capsules of radius :data:`LEG_RADIUS` intersect when this is below
     ``2 * LEG_RADIUS``.
+
+    Args:
+        motion: a motion whose skeleton has the TC21 leg joints (``RightUpLeg``, ``RightLeg``,
+            ``RightFoot`` and their left counterparts).
     """
     pos = motion.joint_positions()
     sk = motion.skeleton
@@ -57,7 +69,8 @@ def leg_clearance(motion: Motion) -> np.ndarray:
 
 
 def horizontal_speed(motion: Motion, joint: str) -> np.ndarray:
-    """``(T,)`` horizontal speed (m/s) of ``joint`` by central differences."""
+    """``(T,)`` horizontal (world XY) speed (m/s) of joint ``joint`` of ``motion``, by central
+    differences (one-sided at the ends) at the motion's frame rate."""
     xy = motion.joint_positions()[:, motion.skeleton.index(joint), :2]
     return np.linalg.norm(np.gradient(xy, axis=0), axis=-1) * motion.fps
 
@@ -81,7 +94,19 @@ class FootContact:
 
 
 def foot_contact(motion: Motion, side: str, tolerance: float = 3e-4) -> FootContact:
-    """Floor contact of the ``side`` ("Right"/"Left") foot; needs the ``<side>Toe_End`` end site."""
+    """Floor contact of one foot of a motion, from its joint positions.
+
+    Args:
+        motion: the motion (Z-up world, metres, floor z = 0); its skeleton needs the
+            ``<side>Foot`` joint and the ``<side>Toe_End`` end site.
+        side: ``"Right"`` or ``"Left"``.
+        tolerance: metres; the toe tip is down below this height, and the foot flat when, in
+            addition, the ankle is within this of its rest height above the rest pose's lowest
+            point.
+
+    Returns:
+        The :class:`FootContact` (per-frame masks ``(T,)`` and the peak sliding speeds, m/s).
+    """
     sk = motion.skeleton
     pos = motion.joint_positions()
     rest = sk.rest_positions()
@@ -97,14 +122,16 @@ def foot_contact(motion: Motion, side: str, tolerance: float = 3e-4) -> FootCont
 
 
 def local_angular_velocity(motion: Motion) -> np.ndarray:
-    """``(T-1, J, 3)`` angular velocity (rad/s) of each local rotation between frames."""
+    """``(T-1, J, 3)`` angular velocity (rad/s, axis-angle vector in the joint's own frame at
+    the earlier frame) of ``motion``'s local rotations between consecutive frames."""
     q = motion.rotations
     step = rotations.multiply(rotations.conjugate(q[:-1]), q[1:])
     return rotations.to_axis_angle(rotations.canonical(step)) * motion.fps
 
 
 def peak_angular_acceleration(motion: Motion) -> np.ndarray:
-    """``(J,)`` largest local angular acceleration (rad/s^2) of each joint over the motion."""
+    """``(J,)`` largest local angular acceleration (rad/s^2) of each joint over ``motion``
+    (zeros for fewer than 3 frames)."""
     w = local_angular_velocity(motion)
     if len(w) < 2:
         return np.zeros(motion.skeleton.num_joints)
@@ -112,6 +139,7 @@ def peak_angular_acceleration(motion: Motion) -> np.ndarray:
 
 
 def heading(motion: Motion) -> np.ndarray:
-    """``(T,)`` unwrapped heading (rad) of the root: the yaw of its forward axis -Y, 0 facing -Y."""
+    """``(T,)`` unwrapped heading (rad) of ``motion``'s root: the yaw of its forward axis -Y, 0
+    facing -Y, positive counter-clockwise seen from above."""
     fwd = rotations.rotate(motion.rotations[:, 0], np.array([0.0, -1.0, 0.0]))
     return np.unwrap(np.arctan2(fwd[:, 0], -fwd[:, 1]))

@@ -49,6 +49,12 @@ def is_procedural(source: str) -> bool:
 def parse_procedural(source: str) -> ProceduralSource:
     """Parse and check ``procedural:<kind>[?seconds=S&seed=N]`` (module docstring).
 
+    Args:
+        source: the source string.
+
+    Returns:
+        The :class:`ProceduralSource`; keys not given are None.
+
     Raises:
         ConfigError: naming the source, the key and the allowed values.
     """

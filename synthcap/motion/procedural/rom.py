@@ -86,7 +86,15 @@ def _leg_moves(side: str, f: float) -> list[list[KeyPose]]:
 
 
 def rom_moves(fraction: float = 0.85) -> list[list[KeyPose]]:
-    """The moves of the take in order: neck, spine, right arm, left arm, right leg, left leg."""
+    """The moves of the take in order: neck, spine, right arm, left arm, right leg, left leg.
+
+    Args:
+        fraction: the fraction of each joint range a sweep reaches.
+
+    Returns:
+        One list of key poses per move; a key pose maps a TC21 joint name to
+        ``{anatomical axis index: angle in degrees}`` (unnamed joints and axes at 0).
+    """
     moves = [_sweep(CERVICAL, a, fraction) for a in range(3)]
     moves += [_sweep(SPINE, a, fraction) for a in range(3)]
     for side in ("Right", "Left"):

@@ -88,7 +88,8 @@ class GaitStyle:
 
 
 def gait_style(seed: int) -> GaitStyle:
-    """The default style with a few parameters jittered by the seed (+-8%)."""
+    """The default :class:`GaitStyle` with a few parameters each scaled by a uniform factor in
+    [0.92, 1.08] drawn from a generator seeded by ``seed``."""
     rng = np.random.default_rng(seed)
     base = GaitStyle()
     keys = ("step_length", "toe_clearance", "pelvis_rotation", "pelvis_sway", "arm_swing", "elbow", "toe_out")
@@ -105,6 +106,18 @@ class Path:
 
     @classmethod
     def with_turn(cls, length: float, turn: float, radius: float) -> "Path":
+        """A path from the origin, heading 0 (facing -Y), turning halfway along.
+
+        Args:
+            length: total arc length (metres).
+            turn: heading change (radians, positive counter-clockwise seen from above),
+                made by a smoothstep in arc length over ``abs(turn) * radius`` metres,
+                clipped to [0.5, 0.4 * length], centred on the path's middle.
+            radius: the nominal turn radius (metres).
+
+        Returns:
+            The Path, sampled every 2 mm of arc length (at least 2000 samples).
+        """
         s = np.linspace(0.0, length, max(2000, int(length / 0.002)))
         arc = float(np.clip(abs(turn) * radius, 0.5, 0.4 * length))
         psi = turn * smoothstep((s - (length - arc) / 2.0) / arc)
@@ -138,7 +151,17 @@ class StepPlan:
     def build(cls, s_t: np.ndarray, active: np.ndarray, step: float, style: GaitStyle) -> "StepPlan":
         """Steps of length ``step * v / v_cruise`` (no shorter than ``first_step``: the
         cadence stays that of the cruise while speeding up and slowing down) along the arc
-        lengths ``s_t`` reached at speed fractions ``active``."""
+        lengths ``s_t`` reached at speed fractions ``active``.
+
+        Args:
+            s_t: ``(T,)`` arc length (metres) reached at each frame, increasing.
+            active: ``(T,)`` speed as a fraction of the cruise speed at each frame.
+            step: the cruise step length (metres).
+            style: supplies ``first_step``, ``duty`` and ``plant_lag``.
+
+        Returns:
+            The plan: phase 0.5 at the start, ``steps + 0.5`` at the end (at least 2 steps).
+        """
         length = float(s_t[-1])
         s = np.linspace(0.0, length, max(2000, int(length / 0.002)))
         frac = np.interp(s, s_t, active)
@@ -148,6 +171,7 @@ class StepPlan:
         return cls(s, 0.5 + total * steps / total[-1], length, steps, style.duty, style.plant_lag)
 
     def phase(self, s: np.ndarray) -> np.ndarray:
+        """Gait phase (step units; right mid-stances at even phases) at arc lengths ``s`` (metres)."""
         return np.interp(s, self.s, self.phi)
 
     def plant(self, centre: np.ndarray) -> np.ndarray:
@@ -188,6 +212,7 @@ class FootTrack:
 
     @property
     def forward(self) -> np.ndarray:
+        """``(T, 3)`` the foot's forward direction in the world: its local -Y axis rotated."""
         return rotations.rotate(self.rotation, np.array([0.0, -1.0, 0.0]))
 
 
