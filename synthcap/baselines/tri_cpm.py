@@ -171,8 +171,18 @@ def tri_cpm_predictions(take: Take, config: TriCpmConfig) -> np.ndarray:
 
 
 def fill_absent_spine(points: np.ndarray, names: tuple[str, ...], kept: list[int]) -> np.ndarray:
-    """``points (T, J, 3)`` with every spine joint not in ``kept`` put on the line from Hips
-    to Neck at :func:`~synthcap.vision.openpose.spine_fractions` (NaN where either end is)."""
+    """Put the spine joints the detector lacks on the line from Hips to Neck.
+
+    Args:
+        points: ``(T, J, 3)`` triangulated joints (world m, NaN = missing) of the set ``names``.
+        names: the joint set's names, in the order of ``points``' axis 1.
+        kept: indices (into ``names``) of the joints the detector gives.
+
+    Returns:
+        A copy of ``points`` with every spine joint not in ``kept`` at its
+        :func:`~synthcap.vision.openpose.spine_fractions` fraction from Hips to Neck (NaN where
+        either end is); ``points`` itself when there is nothing to fill or no Hips / Neck.
+    """
     fractions = spine_fractions()
     fill = [j for j, n in enumerate(names) if j not in kept and n in fractions]
     if not fill or "Hips" not in names or "Neck" not in names:
@@ -185,9 +195,10 @@ def fill_absent_spine(points: np.ndarray, names: tuple[str, ...], kept: list[int
 
 
 def stream_root(points: np.ndarray, joint_set: str) -> np.ndarray:
-    """``(T, 3)`` root of Tri-CPM joints ``(T, J, 3)`` (world m): the triangulated Hips, else
-    the mid-point of the two hip joints, else the last frame's root (causal; zeros before
-    the first root)."""
+    """The ``(T, 3)`` root (world m) of Tri-CPM joints ``points`` ``(T, J, 3)`` of the set
+    ``joint_set``: the triangulated Hips, else the mid-point of the two hip joints, else the
+    last frame's root (causal; zeros before the first root). InputFormatError when the set
+    has no Hips."""
     names = JOINT_SETS[joint_set]
     if ROOT not in names:
         raise InputFormatError(f"joint set {joint_set!r} has no {ROOT!r} root joint")
@@ -212,10 +223,20 @@ def _hold_last_valid(x: np.ndarray) -> np.ndarray:
 
 
 def tri_cpm_stream(points: np.ndarray, joint_set: str = "tc17") -> tuple[np.ndarray, np.ndarray]:
-    """The Tri-CPM-LSTM input: Tri-CPM joints ``(T, J, 3)`` (world m, NaN = missing) made
-    root-relative by :func:`stream_root`, a missing joint holding its last root-relative
-    position (0 before its first). Returns ``(features (T, J, 3), root (T, 3))``, metres;
-    causal, so a stream frame by frame gives the same values."""
+    """The Tri-CPM-LSTM input of Tri-CPM joints.
+
+    Args:
+        points: ``(T, J, 3)`` Tri-CPM joints of ``joint_set`` (world m, NaN = missing).
+        joint_set: the set the joints are in (``tc17``, ``tc16``, ...).
+
+    Returns:
+        ``(features (T, J, 3), root (T, 3))``, metres: the joints made root-relative by
+        :func:`stream_root`, a missing joint holding its last root-relative position (0
+        before its first). Causal, so a stream frame by frame gives the same values.
+
+    Raises:
+        InputFormatError: ``points`` is not ``(T, J, 3)`` for the set, or the set has no Hips.
+    """
     points = np.asarray(points, dtype=np.float64)
     if points.ndim != 3 or points.shape[1:] != (len(JOINT_SETS[joint_set]), 3):
         raise InputFormatError(f"Tri-CPM joints: expected (T, {len(JOINT_SETS[joint_set])}, 3), got {points.shape}")

@@ -95,15 +95,19 @@ def _damaged(path: Path, exc: BaseException, what: str = "take file") -> TakeFil
 
 # ---------------------------------------------------------------------- cameras as JSON
 def camera_to_dict(cam: Camera) -> dict[str, Any]:
+    """The JSON table of camera ``cam`` (``CAMERA_FIELDS``; ``R`` and ``t`` as nested lists)."""
     return {f: (getattr(cam, f).tolist() if f in ("R", "t") else getattr(cam, f)) for f in CAMERA_FIELDS}
 
 
 def camera_from_dict(d: dict[str, Any]) -> Camera:
+    """The :class:`Camera` of table ``d`` (a :func:`camera_to_dict`); KeyError for a missing
+    field, ValueError for a value the camera rejects (the reader turns both into TakeFileError)."""
     return Camera(**{f: (np.asarray(d[f], np.float64) if f in ("R", "t") else d[f]) for f in CAMERA_FIELDS})
 
 
 # ---------------------------------------------------------------------- writing
 def partial_path(path: Path) -> Path:
+    """The temporary file this process writes ``path`` into: ``<name>.<pid>.partial`` beside it."""
     return path.with_name(f"{path.name}.{os.getpid()}{PARTIAL_SUFFIX}")
 
 
@@ -193,8 +197,16 @@ class TakeWriter:
                 ds.id.write_direct_chunk((t, v) + (0,) * (value.ndim - 1), chunk)
 
     def write_arrays(self, joints: np.ndarray, imu: dict[str, np.ndarray], joint_orientations: np.ndarray | None = None) -> None:
-        """The whole take's joints ``(T, 21, 3)``, IMU arrays (``IMU_FIELDS``) and, when the
-        source has them, the joint orientations ``(T, 21, 4)`` wxyz."""
+        """Store the whole take's per-frame truth and IMU readings (call once).
+
+        Args:
+            joints: ``(T, 21, 3)`` TC21 world joint positions (m), stored float64.
+            imu: one array per ``IMU_FIELDS`` name: ``orientation (T, S, 4)`` wxyz,
+                ``acceleration`` / ``gyro`` / ``magnetometer (T, S, 3)`` (stored float32) and
+                ``valid (T, S)`` (stored bool), as :class:`~synthcap.data.sample.Take` holds them.
+            joint_orientations: ``(T, 21, 4)`` wxyz TC21 world joint frames, when the source
+                has them (stored float64); None: left out.
+        """
         self.file.create_dataset("joints", data=np.asarray(joints, np.float64), **COMPRESSION)
         if joint_orientations is not None:
             self.file.create_dataset("joint_orientations", data=np.asarray(joint_orientations, np.float64), **COMPRESSION)
@@ -212,6 +224,7 @@ class TakeWriter:
         return self.path
 
     def abort(self) -> None:
+        """Close and delete the temporary file (nothing is left at ``path``)."""
         if self.file.id.valid:
             self.file.close()
         self.tmp.unlink(missing_ok=True)
@@ -256,7 +269,8 @@ def _read_performer(f: h5py.File, path: Path) -> Motion | None:
 
 
 def quantise(value: np.ndarray) -> np.ndarray:
-    """Floats in [0, 1] -> uint8 ``round(255 x)`` (half to even, like ``np.rint``; clipped to [0, 1])."""
+    """``value`` (floats in [0, 1], any shape) -> uint8 ``round(255 x)`` of the same shape
+    (half to even, like ``np.rint``; clipped to [0, 1])."""
     v = np.asarray(value, np.float32)
     flat = v.reshape(v.shape[0] if v.ndim > 1 else 1, -1)
     # One pass: cv2 scales and saturates to 0..255 with round-half-even (the same bytes as
@@ -342,10 +356,12 @@ class ScaledArray:
 
     @property
     def shape(self) -> tuple[int, ...]:
+        """The dataset's shape."""
         return self.dataset.shape
 
     @property
     def dtype(self) -> np.dtype:
+        """float32, the dtype indexing returns."""
         return np.dtype(np.float32)
 
     def __len__(self) -> int:
@@ -370,6 +386,7 @@ class OpenTake(Take):
     file: h5py.File | None = None
 
     def close(self) -> None:
+        """Close the take's HDF5 file (safe to call twice); its lazy arrays are unreadable after."""
         if self.file is not None and self.file.id.valid:
             self.file.close()
 
@@ -509,6 +526,14 @@ def _read_checked(f: h5py.File, path: Path, lazy: bool) -> Take:
 def open_take(path: str | Path) -> OpenTake:
     """Open a take file lazily: image arrays read on indexing, the file kept open (``close()`` / ``with``).
 
+    Args:
+        path: the take file (``.h5``).
+
+    Returns:
+        An :class:`OpenTake`: mattes / semantic as float32 ``[0, 1]`` :class:`ScaledArray`,
+        rgb / labels as the uint8 h5py datasets; joints, IMU arrays and joint orientations read
+        into memory.
+
     Raises:
         TakeFileError: the file is a temporary ``.partial`` file, incomplete, of another
             format or schema version, or malformed.
@@ -542,8 +567,9 @@ def read_take(path: str | Path) -> Take:
 
 
 def stored_grid(f: h5py.File) -> dict[str, list] | None:
-    """The :func:`~synthcap.vision.voxel_grid.grid_record` of an open take file's stored PVH
-    (None without one; the default 30^3 over 2 m for files written before grids were recorded)."""
+    """The :func:`~synthcap.vision.voxel_grid.grid_record` of the stored PVH of the open take
+    file ``f`` (None without one; the default 30^3 over 2 m for files written before grids
+    were recorded)."""
     if "pvh" not in f:
         return None
     if "grid" not in f["pvh"].attrs:
@@ -552,7 +578,15 @@ def stored_grid(f: h5py.File) -> dict[str, list] | None:
 
 
 def read_pvh(path: str | Path) -> tuple[np.ndarray, np.ndarray] | None:
-    """The stored PVH ``(T, 1 + C, X, Y, Z)`` float32 and centres ``(T, 3)`` of a take file, or None."""
+    """The stored PVH of the take file ``path``, or None when it has none.
+
+    Returns:
+        ``(pvh, centres)``: ``(T, 1 + C, X, Y, Z)`` float32 occupancy (the matte channel, then
+        the semantic channels) and the ``(T, 3)`` float64 grid centres (world m).
+
+    Raises:
+        TakeFileError: not a complete take file.
+    """
     check_take_file(path)
     with h5py.File(path, "r") as f:
         if "pvh" not in f:
@@ -561,7 +595,8 @@ def read_pvh(path: str | Path) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def take_spec_of(path: str | Path) -> dict[str, Any] | None:
-    """The TakeSpec dict a synthetic take file was generated from (None for other takes).
+    """The TakeSpec dict (``TakeSpec.to_dict()``) the synthetic take file ``path`` was generated
+    from (None for other takes).
 
     Raises:
         TakeFileError: not a complete take file.

@@ -188,7 +188,20 @@ def _imu_axes(fig, grid, row: int, take, frame: int) -> None:
 
 
 def write_take_contact_sheet(path: str | Path, out: str | Path | None = None, frame: int | None = None) -> Path:
-    """Write the contact sheet PNG of ``frame`` (default: the middle one) of take file ``path``."""
+    """Write the contact sheet PNG of one frame of a take file.
+
+    Args:
+        path: the take file.
+        out: the PNG to write (default: ``path`` with suffix ``.png``); its folder is made.
+        frame: the frame index (default: the middle one, ``T // 2``).
+
+    Returns:
+        The PNG's path.
+
+    Raises:
+        TakeFileError: ``path`` is not a complete, readable take file.
+        IndexError: ``frame`` is outside ``[0, T)``.
+    """
     import matplotlib.pyplot as plt
 
     path = Path(path)
@@ -205,7 +218,8 @@ def write_take_contact_sheet(path: str | Path, out: str | Path | None = None, fr
 
 
 def add_inspect_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """``synthcap inspect <take.h5>``: sets ``func`` to :func:`run_inspect`."""
+    """Add ``synthcap inspect <take.h5> [--frame N] [--out PNG]`` to ``subparsers`` (``func``:
+    :func:`run_inspect`) and return its parser."""
     p = subparsers.add_parser(
         "inspect",
         help="print a take file's schema summary and write a contact sheet PNG of one frame",
@@ -221,6 +235,8 @@ def add_inspect_parser(subparsers: argparse._SubParsersAction) -> argparse.Argum
 
 
 def run_inspect(args: argparse.Namespace) -> int:
+    """Print the schema summary of the take file of the parsed ``args`` (``take``) and write its
+    contact sheet (``frame``, ``out``); returns the exit code 0."""
     for line in schema_lines(args.take):
         print(line)
     print(f"wrote       {write_take_contact_sheet(args.take, args.out, args.frame)}")

@@ -75,9 +75,19 @@ def inputs_digest(tables: dict[str, Any], spec: dict[str, Any], synthesis_versio
 
 
 def changed_inputs(old: dict[str, Any] | None, new: dict[str, Any], limit: int = 3) -> list[str]:
-    """What differs between two input records (``{"inputs": tables, "spec": ..., "synthesis_version":
-    ...}``): one ``"table: key.path, ..."`` line per changed table, at most ``limit`` keys
-    each (``"imu: accelerometer.bias_ramp"``); ``[NOT_RECORDED]`` when ``old`` is None."""
+    """What differs between the ``old`` and ``new`` input records.
+
+    Args:
+        old: the stored record (``{"inputs": tables, "spec": ..., "synthesis_version": ...}``),
+            or None when the take recorded none.
+        new: the record of what would be made now, same layout.
+        limit: most dotted keys named per changed table; the rest are counted (``(+2 more)``).
+
+    Returns:
+        One line per changed part: ``"synthesis_version"``, ``"spec: key, ..."`` and one
+        ``"table: key.path, ..."`` per changed input table (``"imu: accelerometer.bias_ramp"``);
+        ``[NOT_RECORDED]`` when ``old`` is None; empty when nothing differs.
+    """
     if old is None:
         return [NOT_RECORDED]
     out = []

@@ -69,6 +69,7 @@ class TakeInfo:
 
     @property
     def num_views(self) -> int:
+        """Number of camera views ``V`` (the length of ``cameras``)."""
         return len(self.cameras)
 
 
@@ -104,7 +105,8 @@ class Sample:
     joint_orientations: np.ndarray | None = None
 
     def joint_set(self, name: str = "tc17", root_relative: bool = False) -> np.ndarray:
-        """``(J, 3)`` joints of a named set (``tc21``, ``tc17``, ``tc16``), world or root-relative."""
+        """``(J, 3)`` joints (m) of the set ``name`` (``tc21``, ``tc17``, ``tc16``): world Z-up, or
+        minus the Hips joint when ``root_relative``; raises KeyError for an unknown set."""
         return select_joints(self.joints[None], name, root_relative)[0]
 
 
@@ -118,7 +120,19 @@ def joint_indices(name: str) -> np.ndarray:
 
 
 def select_joints(joints: np.ndarray, name: str = "tc17", root_relative: bool = False) -> np.ndarray:
-    """``(..., 21, 3)`` TC21 joints -> ``(..., J, 3)`` of set ``name``, optionally minus the Hips."""
+    """The joints of set ``name`` from TC21 joints, optionally root-relative.
+
+    Args:
+        joints: ``(..., 21, 3)`` TC21 joint positions (m, world Z-up).
+        name: joint set (``tc21``, ``tc17``, ``tc16``).
+        root_relative: subtract the Hips joint (of each leading index) from every joint.
+
+    Returns:
+        ``(..., J, 3)`` positions of the set's joints, in the set's order.
+
+    Raises:
+        KeyError: ``name`` is not a known joint set.
+    """
     out = joints[..., joint_indices(name), :]
     if root_relative:
         out = out - joints[..., TC21.index(ROOT_JOINT) : TC21.index(ROOT_JOINT) + 1, :]
@@ -151,6 +165,7 @@ class Take:
 
     @property
     def num_frames(self) -> int:
+        """Number of frames ``T`` (the first axis of every per-frame array)."""
         return int(self.joints.shape[0])
 
     def validate(self) -> None:
@@ -183,7 +198,8 @@ class Take:
                 )
 
     def sample(self, t: int) -> Sample:
-        """Frame ``t`` as a :class:`Sample`."""
+        """Frame ``t`` (0-based) as a :class:`Sample` (memory-mapped arrays are read into
+        memory); raises IndexError when ``t`` is outside ``[0, num_frames)``."""
         if not 0 <= t < self.num_frames:
             raise IndexError(f"take {self.info.name!r} has {self.num_frames} frames, asked for frame {t}")
         pick = lambda a: None if a is None else np.asarray(a[t])  # noqa: E731

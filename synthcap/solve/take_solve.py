@@ -79,11 +79,14 @@ class TakeSolveConfig:
             raise ConfigError(f"TakeSolveConfig.method must be one of {METHODS}, got {self.method!r}")
 
     def solver_config(self) -> SolverConfig:
+        """The :class:`~synthcap.solve.imu_solver.SolverConfig` of these weights and LM settings."""
         weights = EnergyWeights(self.orientation, self.acceleration, self.projection, self.deviation)
         return SolverConfig(weights, window=self.window, iterations=self.iterations,
                             acceleration_sweeps=self.acceleration_sweeps)
 
     def load_prior(self) -> PosePrior | None:
+        """The pose prior of ``prior`` (None when ``""``); raises PriorFormatError for an
+        unreadable file."""
         return load_prior(self.prior) if self.prior else None
 
 
@@ -104,6 +107,7 @@ class Performer:
 
     @property
     def canonical(self) -> Skeleton:
+        """The performer's rig with the upright T-pose as its identity pose (offsets in metres)."""
         return self.rest.canonical_skeleton()
 
     def body(self) -> Tc21Body:
@@ -111,8 +115,18 @@ class Performer:
         return Tc21Body.from_skeleton(self.canonical)
 
     def calibration(self, calibration: ImuCalibration) -> ImuCalibration:
-        """R_ib to the canonical bone frames: R_bone' = R_bone G^-1 = R_iw R_m (G R_ib)^-1,
-        with G the rest frame of each sensor's segment (R_iw unchanged)."""
+        """The take's ``calibration`` with R_ib turned to the canonical bone frames.
+
+        R_bone' = R_bone G^-1 = R_iw R_m (G R_ib)^-1, with G the rest frame of each sensor's
+        segment; R_iw is unchanged and a lost sensor's NaN stays NaN.
+
+        Args:
+            calibration: ``ref`` (R_iw) and ``bone`` (R_ib) ``(13, 4)`` wxyz, in the order of
+                ``IMU_NAMES``, relative to the rig's own bone frames.
+
+        Returns:
+            The calibration relative to the :attr:`canonical` bone frames, float64.
+        """
         segments = self.body().rig_indices[SENSOR_JOINTS]
         bone = rotations.multiply(self.rest.frames[segments], calibration.bone)  # NaN stays NaN (a lost sensor)
         return ImuCalibration(np.asarray(calibration.ref, np.float64), bone)
@@ -150,9 +164,9 @@ def performer(take: Take | TakeInfo) -> Performer:
 
 
 def stored_performer(info: TakeInfo) -> Motion:
-    """The performer's motion a synthetic take stores (``TakeInfo.performer``, 60 Hz: root
-    positions m, local wxyz rotations, the performer's skeleton); InputFormatError naming the
-    take when it stores none (a take made by an older synthcap: generate it again)."""
+    """The performer's motion the synthetic take of ``info`` stores (``TakeInfo.performer``, 60 Hz:
+    root positions m, local wxyz rotations, the performer's skeleton); InputFormatError naming
+    the take when it stores none (a take made by an older synthcap: generate it again)."""
     if info.performer is None:
         raise InputFormatError(f"take {info.name!r} stores no performer (made by an older synthcap): the solve "
                                "reads the performer's skeleton from the take; generate it again")
@@ -176,21 +190,35 @@ def _ground_truth_motion(take: Take) -> Motion:
 
 
 def performer_skeleton(take: Take | TakeInfo) -> Skeleton:
-    """The rig of :func:`performer` (its own frames, as the take's calibration)."""
+    """The rig of the :func:`performer` of ``take`` (its own frames, as the take's calibration;
+    offsets in metres); raises InputFormatError as :func:`performer`."""
     return performer(take).skeleton
 
 
 def performer_body(take: Take) -> Tc21Body:
-    """The TC21 body the solve runs forward kinematics on (:meth:`Performer.body`)."""
+    """The TC21 body of ``take`` the solve runs forward kinematics on (:meth:`Performer.body`);
+    raises InputFormatError as :func:`performer`."""
     return performer(take).body()
 
 
 def estimated_skeleton(canonical: Skeleton, bone_scale: np.ndarray) -> Skeleton:
-    """``canonical`` with each TC21 bone's length times ``bone_scale (21,)`` (estimated / true
-    length, :func:`synthcap.imu.skeleton_estimate.estimate_bone_scale`): every rig joint on
-    the path from a TC21 joint's TC21 parent down to it has its offset scaled by that bone's
-    factor, the root's rest position and the joints beyond the TC21 tree (end sites, fingers,
-    toes) by the root's (the stature's); directions are kept."""
+    """``canonical`` with each TC21 bone's length times its factor in ``bone_scale``.
+
+    Every rig joint on the path from a TC21 joint's TC21 parent down to it has its offset
+    scaled by that bone's factor; the root's rest position and the joints beyond the TC21
+    tree (end sites, fingers, toes) by the root's (the stature's); directions are kept.
+
+    Args:
+        canonical: the performer's canonical rig (:attr:`Performer.canonical`).
+        bone_scale: ``(21,)`` estimated / true length per TC21 joint's bone, TC21 order
+            (:func:`synthcap.imu.skeleton_estimate.estimate_bone_scale`; entry 0: the root).
+
+    Returns:
+        The scaled :class:`~synthcap.motion.skeleton.Skeleton` (offsets in metres).
+
+    Raises:
+        InputFormatError: ``bone_scale`` is not 21 finite positive factors.
+    """
     scale = np.asarray(bone_scale, np.float64)
     if scale.shape != (len(TC21_PARENTS),) or not np.all(np.isfinite(scale) & (scale > 0)):
         raise InputFormatError(f"skeleton estimate: bone_scale must be {len(TC21_PARENTS)} positive factors, got {scale}")
@@ -205,8 +233,10 @@ def estimated_skeleton(canonical: Skeleton, bone_scale: np.ndarray) -> Skeleton:
 
 
 def take_bone_scale(info: TakeInfo) -> np.ndarray | None:
-    """The take's skeleton estimate (``attrs["skeleton_estimate"]["bone_scale"]``), None when
-    it carries none (the solve then has the true skeleton, as for TotalCapture's Vicon one)."""
+    """The skeleton estimate of the take of ``info`` (``attrs["skeleton_estimate"]["bone_scale"]``,
+    float64, checked by :func:`estimated_skeleton`), None when it carries none (the solve then
+    has the true skeleton, as for TotalCapture's Vicon one); InputFormatError when the entry
+    has no readable ``bone_scale`` list."""
     estimate = info.attrs.get("skeleton_estimate") if isinstance(info.attrs, dict) else None
     if not estimate:
         return None
@@ -219,8 +249,9 @@ def take_bone_scale(info: TakeInfo) -> np.ndarray | None:
 
 # ---------------------------------------------------------------------------- solve
 def take_calibration(info: TakeInfo) -> ImuCalibration:
-    """The take's T-pose calibration; InputFormatError naming the take when it has none or
-    its sensors are not the 13 TotalCapture IMUs."""
+    """The T-pose calibration of the take of ``info``: ``ref`` (R_iw) and ``bone`` (R_ib)
+    ``(13, 4)`` float64 wxyz in ``IMU_NAMES`` order; InputFormatError naming the take when it has
+    none, its arrays are not ``(13, 4)`` or its sensors are not the 13 TotalCapture IMUs."""
     if tuple(info.imu_names) != IMU_NAMES:
         raise InputFormatError(f"take {info.name!r}: the IMU solve needs the 13 sensors {IMU_NAMES}, got {info.imu_names}")
     calib = info.imu_calibration
@@ -268,8 +299,17 @@ class TakeSolveStream:
         self._trust = SolveTrust(self.uses_prior, 0 if self._solve is None else acceleration_tail(self._solve.sweeps - 1))
 
     def push(self, orientation: np.ndarray, acceleration: np.ndarray, valid: np.ndarray) -> np.ndarray:
-        """IMU frames ``(K, 13, 4)`` wxyz, ``(K, 13, 3)`` m/s^2, ``(K, 13)`` bool (as a take
-        stores them) -> ``(K, 21, 3)`` TC21 joints, root-relative metres."""
+        """Solve the next ``K`` frames (after those pushed before).
+
+        Args:
+            orientation: ``(K, 13, 4)`` wxyz sensor -> IMU-world orientations, as a take stores them.
+            acceleration: ``(K, 13, 3)`` specific force, m/s^2, sensor frame (unused by the
+                ``"orientation"`` method).
+            valid: ``(K, 13)`` bool; an invalid sample holds the sensor's last usable one.
+
+        Returns:
+            ``(K, 21, 3)`` float64 TC21 joints, root-relative metres (Hips at the origin).
+        """
         orientation = np.asarray(orientation, np.float64)
         if self._solve is None:
             local = orientation_local_rotations(self._bones.push(orientation, np.asarray(valid, bool))[0])
@@ -283,24 +323,38 @@ class TakeSolveStream:
 
     def trust(self, orientation: np.ndarray, valid: np.ndarray) -> JointTrust:
         """The ``(K, 21)`` trust of the joints :meth:`push` gives for the same frames
-        (:class:`~synthcap.solve.validity.SolveTrust`): call it once per frame, in order, as
-        :meth:`push` (the full solve's flags reach past a lost sample); any chunking agrees."""
+        (:class:`~synthcap.solve.validity.SolveTrust`), from their ``orientation`` ``(K, 13, 4)``
+        wxyz and ``valid`` ``(K, 13)`` bool: call it once per frame, in order, as :meth:`push`
+        (the full solve's flags reach past a lost sample); any chunking agrees."""
         return self._trust.push(usable_samples(np.asarray(orientation), valid, self._calibrated))
 
     def push_sample(self, sample: Sample) -> np.ndarray:
-        """One frame: ``(21, 3)`` root-relative metres."""
+        """:meth:`push` of the one frame ``sample``: its ``(21, 3)`` TC21 joints, root-relative metres."""
         return self.push(sample.imu_orientation[None], sample.imu_acceleration[None], sample.imu_valid[None])[0]
 
 
 def solve_take(take: Take, config: TakeSolveConfig = TakeSolveConfig()) -> np.ndarray:
-    """``(T, 21, 3)`` TC21 joints, root-relative metres (Hips at 0), from the take's IMU
-    readings and calibration, on the performer's skeleton. Raises InputFormatError for a
-    take without calibration, PriorFormatError for an unreadable prior."""
+    """The IMU solve of a whole take.
+
+    Args:
+        take: the take (its IMU readings, calibration and performer, :func:`performer`).
+        config: the solve.
+
+    Returns:
+        ``(T, 21, 3)`` float64 TC21 joints, root-relative metres (Hips at 0), on the
+        performer's skeleton (or its estimate, :func:`take_bone_scale`).
+
+    Raises:
+        InputFormatError: a take without a usable calibration (:func:`take_calibration`),
+            performer (:func:`performer`) or skeleton estimate.
+        PriorFormatError: ``config.prior`` is not a readable prior.
+    """
     return solve_take_trusted(take, config)[0]
 
 
 def solve_take_trusted(take: Take, config: TakeSolveConfig = TakeSolveConfig()) -> tuple[np.ndarray, JointTrust]:
-    """:func:`solve_take` and the ``(T, 21)`` trust of its joints (:mod:`synthcap.solve.validity`)."""
+    """:func:`solve_take` of ``take`` with ``config``, and the ``(T, 21)`` trust of its joints
+    (:mod:`synthcap.solve.validity`); raises as :func:`solve_take`."""
     stream = TakeSolveStream(take.info, performer(take), config)
     orientation, valid = np.asarray(take.imu_orientation), np.asarray(take.imu_valid)
     return stream.push(orientation, take.imu_acceleration, valid), stream.trust(orientation, valid)
@@ -330,9 +384,23 @@ def take_motion(take: Take) -> Motion:
 
 
 def fit_take_prior(takes: Sequence[Take | str | Path], variance: float = 0.95, stride: int = 2) -> PosePrior:
-    """The PCA pose prior of the training takes' motions (:func:`take_motion`), each relative
-    to its rig's own T-pose (:func:`~synthcap.solve.pose_prior.pose_vectors`); take files are
-    opened and closed here."""
+    """The PCA pose prior of the training takes' motions (:func:`take_motion`).
+
+    Args:
+        takes: takes in memory or take files (opened and closed here).
+        variance: share of the total variance the kept components explain, in (0, 1].
+        stride: use every ``stride``-th frame of each motion.
+
+    Returns:
+        The :class:`~synthcap.solve.pose_prior.PosePrior` (radians), each pose relative to its
+        rig's own T-pose (:func:`~synthcap.solve.pose_prior.pose_vectors`).
+
+    Raises:
+        ConfigError: ``takes`` is empty.
+        TakeFileError: a take file does not open (:func:`~synthcap.data.hdf5_take.open_take`).
+        InputFormatError: a take stores neither a performer nor joint orientations.
+        ValueError: ``variance`` outside (0, 1] (:func:`~synthcap.solve.pose_prior.fit_prior`).
+    """
     motions = []
     for item in takes:
         if isinstance(item, Take):

@@ -74,9 +74,12 @@ class GenerateSummary:
 
     @property
     def frames_per_second(self) -> float:
+        """Frames written per second of the run's wall time (0 before it has run)."""
         return self.frames / self.seconds if self.seconds > 0 else 0.0
 
     def lines(self) -> list[str]:
+        """The summary as text lines: takes, frames, bytes, time, then the failed takes grouped
+        by motion and error and the remade takes grouped by what changed."""
         out = [
             f"takes       {len(self.written)} written, {len(self.skipped)} already complete, "
             f"{len(self.failed)} failed, of {self.planned} in this shard",
@@ -121,8 +124,17 @@ def _init_worker(progress_queue: Any) -> None:
 
 
 def make_take(spec_dict: dict[str, Any], path: str) -> dict[str, Any]:
-    """Synthesise one take and write it to ``path`` (runs in a worker). Returns a result record;
-    a SynthcapError (e.g. the motion does not import) is returned as ``{"error": ...}``."""
+    """Synthesise one take and write it to ``path`` (runs in a worker).
+
+    Args:
+        spec_dict: the take's ``TakeSpec.to_dict()``.
+        path: the take file to write (stale ``.partial`` files of it are removed first).
+
+    Returns:
+        ``{"name", "path", "frames", "bytes", "seconds", "setup_cpu", "frames_cpu"}`` (times
+        in s), or ``{"name", "motion", "error"}`` when building the synthesizer raises a
+        SynthcapError (e.g. the motion does not import).
+    """
     spec = TakeSpec.from_dict(spec_dict)
     for stale in stale_partials(Path(path)):
         stale.unlink(missing_ok=True)
@@ -148,6 +160,7 @@ def _report(message: tuple) -> None:
 
 # ---------------------------------------------------------------------- parent side
 def take_path(out_dir: Path, spec: TakeSpec) -> Path:
+    """The file of take ``spec`` in ``out_dir``: ``<spec.name>.h5``."""
     return out_dir / f"{spec.name}.h5"
 
 
@@ -224,15 +237,29 @@ def generate(
     desc: str = "",
     in_process: bool = False,
 ) -> GenerateSummary:
-    """Make this shard's missing takes of ``config`` (see the module doc); returns the summary.
-    ``bar``: the tqdm-like class of the progress bars (default ``tqdm.tqdm``; a Ray worker
-    passes Ray's, which its driver draws); ``desc`` prefixes their names. ``in_process``: make
-    the takes one after the other in this process instead of a pool of ``workers`` (for a
-    caller that is itself a one-CPU worker process, e.g. a sweep's job: a pool's start-up of
-    a fresh interpreter per worker costs more than a small take).
+    """Make this shard's missing takes of ``config`` (see the module doc).
+
+    Args:
+        config: the validated generator config.
+        out_dir: the output folder (default ``config.output.dir``); made if missing.
+        workers: worker processes (default :func:`default_workers`; at most one per take).
+        shard: ``(i, N)``: the takes at index ``k % N == i`` (:func:`~synthcap.synth.
+            generate_config.shard_takes`).
+        strict: stop at the first take that fails instead of skipping it.
+        progress: show tqdm bars over takes and frames.
+        bar: the tqdm-like class of the progress bars (default ``tqdm.tqdm``; a Ray worker
+            passes Ray's, which its driver draws).
+        desc: prefix of the bars' names.
+        in_process: make the takes one after the other in this process instead of a pool of
+            ``workers`` (for a caller that is itself a one-CPU worker process, e.g. a sweep's
+            job: a pool's start-up of a fresh interpreter per worker costs more than a small take).
+
+    Returns:
+        The :class:`GenerateSummary` of the run.
 
     Raises:
-        SynthcapError: with ``strict``, the first take that fails (the run stops).
+        SynthcapError: with ``strict``, the first take that fails (the run stops); a worker
+            process died (rerun to resume).
     """
     start = time.perf_counter()
     out = Path(out_dir if out_dir is not None else config.output.dir)
@@ -345,7 +372,9 @@ def _record(result: dict[str, Any], spec: TakeSpec, strict: bool, summary: Gener
 
 # ---------------------------------------------------------------------- the index
 def index_entry(path: Path) -> dict[str, Any]:
-    """The index record of one complete take file."""
+    """The index record of the complete take file ``path``: ``file``, ``name``, ``frames``,
+    ``views``, ``fps`` (Hz), ``motion``, ``motion_type``, ``subject``, ``seed``, ``bytes``,
+    ``semantic_channels``."""
     with h5py.File(path, "r") as f:
         a = f.attrs
         spec = json.loads(a["spec"])
@@ -401,11 +430,13 @@ class TakeIndex:
         self.write()
 
     def fail(self, name: str, motion: str, error: str) -> None:
-        """Record a take that could not be made and rewrite the index."""
+        """Record take ``name`` (motion source ``motion``) as not made, with its ``error`` message,
+        and rewrite the index."""
         self.failed[name] = {"name": name, "motion": motion, "error": error}
         self.write()
 
     def write(self) -> None:
+        """Write ``index.json`` atomically from the records held (no rescan of the folder)."""
         write_index(self.out_dir, [self.failed[k] for k in sorted(self.failed)],
                     [self.entries[k] for k in sorted(self.entries)])
 

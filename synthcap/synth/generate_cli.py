@@ -16,7 +16,8 @@ MAX_WORKERS = 256
 
 
 def add_generate_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """``synthcap generate [config.toml]``: sets ``func`` to :func:`run_generate`."""
+    """Add ``synthcap generate [config.toml]`` to ``subparsers`` (``func``: :func:`run_generate`)
+    and return its parser."""
     p = subparsers.add_parser(
         "generate",
         help="generate a synthetic dataset (one HDF5 file per take) from a TOML or YAML config",

@@ -282,7 +282,19 @@ def _motions(data: Any, where: _Where) -> tuple[MotionEntry, ...]:
 
 
 def config_from_dict(data: dict[str, Any], source: str = "<dict>") -> GenerateConfig:
-    """Parse and validate a config dict (a parsed TOML file); see the module doc."""
+    """Parse and validate a generator config table (see the module doc).
+
+    Args:
+        data: the parsed TOML / YAML top-level table.
+        source: what the table came from (a file path), named in every message.
+
+    Returns:
+        The validated :class:`GenerateConfig` (missing keys at their defaults).
+
+    Raises:
+        ConfigError: naming ``source``, the key and the allowed values, for an unknown key, a
+            value of the wrong type or range, or an asset that does not load (:func:`validate`).
+    """
     where = _Where(source)
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: a generator config is a table of keys, got {type(data).__name__}")
@@ -305,7 +317,9 @@ def config_from_dict(data: dict[str, Any], source: str = "<dict>") -> GenerateCo
 
 
 def load_config(path: str | Path | None) -> GenerateConfig:
-    """Read and validate a generator config file, TOML or YAML (None: the built-in defaults)."""
+    """Read and validate the generator config file ``path``, TOML or YAML (None: the built-in
+    defaults); ConfigError naming the file for a missing or malformed file or a bad key
+    (:func:`config_from_dict`)."""
     if path is None:
         config = GenerateConfig()
         validate(config)
@@ -408,13 +422,14 @@ def _check_motion(source: str, i: int, m: MotionEntry) -> int:
 
 # ---------------------------------------------------------------------- the plan
 def folder_motions(folder: Path, recursive: bool = False) -> list[str]:
-    """Motion sources in ``folder`` (sorted): the files and take folders a registered motion
-    format recognises (:func:`synthcap.motion.formats.find_motion_files`)."""
+    """Motion sources (path strings, sorted) in ``folder``, and in its subfolders when
+    ``recursive``: the files and take folders a registered motion format recognises
+    (:func:`synthcap.motion.formats.find_motion_files`)."""
     return find_motion_files(folder, recursive)
 
 
 def motion_sources(config: GenerateConfig) -> list[tuple[str, float]]:
-    """``(source, weight)`` of every motion, folders expanded, in plan order."""
+    """``(source, weight)`` of every motion of ``config``, folders expanded, in plan order."""
     out = []
     for m in config.motions:
         sources = [m.source] if m.source is not None else folder_motions(Path(m.folder), m.recursive)
@@ -423,6 +438,8 @@ def motion_sources(config: GenerateConfig) -> list[tuple[str, float]]:
 
 
 def take_seed(seed: int, index: int) -> int:
+    """The seed of take ``index`` of a config with seed ``seed``: the first 32-bit word of
+    ``SeedSequence([seed, index])``."""
     return int(np.random.SeedSequence([seed, index]).generate_state(1)[0])
 
 
@@ -431,7 +448,8 @@ def _pick(rng: np.random.Generator, options: Sequence[Any]) -> Any:
 
 
 def plan_takes(config: GenerateConfig) -> list[TakeSpec]:
-    """Every take of the config, in take-index order (see the module doc)."""
+    """Every take of ``config`` (validated, :func:`load_config`) as a :class:`TakeSpec`, in
+    take-index order; names ``<prefix>_<index:06d>`` (see the module doc)."""
     specs: list[TakeSpec] = []
     o, v = config.output, config.vision
     for source, weight in motion_sources(config):
@@ -457,7 +475,7 @@ def plan_takes(config: GenerateConfig) -> list[TakeSpec]:
 
 
 def parse_shard(text: str) -> tuple[int, int]:
-    """``"i/N"`` -> ``(i, N)`` with ``0 <= i < N``."""
+    """``text`` ``"i/N"`` -> ``(i, N)``; ConfigError unless ``N >= 1`` and ``0 <= i < N``."""
     parts = [parse_count(x) for x in text.split("/")]
     if len(parts) != 2 or None in parts:
         raise ConfigError(f"--shard must be i/N (e.g. 0/4), got {text!r}")
@@ -468,6 +486,6 @@ def parse_shard(text: str) -> tuple[int, int]:
 
 
 def shard_takes(specs: Sequence[TakeSpec], shard: tuple[int, int]) -> list[TakeSpec]:
-    """The takes of shard ``(i, N)``: take index ``k`` with ``k % N == i``."""
+    """The ``specs`` of ``shard`` ``(i, N)``: those at take index ``k`` with ``k % N == i``, in order."""
     i, n = shard
     return [s for k, s in enumerate(specs) if k % n == i]

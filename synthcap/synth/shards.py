@@ -30,7 +30,8 @@ def make_shard(config, out: str, shard: tuple[int, int], workers: int, strict: b
         ray_bars: show Ray's progress bar.
 
     Returns:
-        The :class:`~synthcap.synth.generate.GenerateSummary` fields as a dict.
+        The :class:`~synthcap.synth.generate.GenerateSummary` fields as a dict (all but
+        ``remade`` and ``seconds``).
     """
     from synthcap.synth.generate import generate  # deferred: mujoco is heavy; synth.generate imports this module
 

@@ -187,6 +187,8 @@ class TakeSpec:
         return VoxelGrid(self.pvh_resolution, self.pvh_size)
 
     def to_dict(self) -> dict[str, Any]:
+        """The spec as JSON data: every field, ``frames`` as a list (or None), and
+        ``pvh_resolution`` / ``pvh_size`` left out when at their defaults."""
         d = dataclasses.asdict(self)
         d["frames"] = None if self.frames is None else list(self.frames)
         for key, default in (("pvh_resolution", DEFAULT_RESOLUTION), ("pvh_size", DEFAULT_SIZE)):
@@ -195,10 +197,14 @@ class TakeSpec:
         return d
 
     def to_json(self) -> str:
+        """:meth:`to_dict` as JSON text with sorted keys."""
         return json.dumps(self.to_dict(), sort_keys=True)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "TakeSpec":
+        """The spec of ``data`` (a :meth:`to_dict`); a missing ``placement`` reads as ``"as_is"``
+        (specs stored before it existed). Raises ConfigError for an unknown key or a value the
+        spec rejects."""
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = set(data) - known
         if unknown:
@@ -211,6 +217,7 @@ class TakeSpec:
 
     @property
     def has_semantic(self) -> bool:
+        """True when the take has semantic channels (a ``detector`` other than ``"none"``)."""
         return self.detector != "none"
 
 
@@ -277,9 +284,20 @@ def measured_stature(skeleton, draw: float) -> float:
 
 
 def performer_record(spec: TakeSpec, motion: Motion) -> dict[str, Any]:
-    """What the take records of its performer (``attrs["performer"]``): the true stature,
-    the measured one (what a solve may use), the segment scales applied to the clip's
-    skeleton and their log-sd, and the true bone lengths (m, in the skeleton's joint order)."""
+    """What the take records of its performer (``attrs["performer"]``).
+
+    Args:
+        spec: the take (its seed's ``performer`` stream gives the segment scales and the
+            height-measurement draw; ``proportion_sd`` their log-sd).
+        motion: the performer's motion (:func:`load_take_motion`).
+
+    Returns:
+        ``{"stature_m", "measured_stature_m", "proportion_sd", "segment_scales",
+        "bone_lengths_m"}``: the true stature (m), the measured one (true + 5 mm sd; what a
+        solve may use), the log-sd, the segment scales applied to the clip's skeleton (class
+        -> factor) and the true bone lengths (m, one per non-root joint in the skeleton's
+        joint order, rounded to 1 um).
+    """
     scales, draw = _performer_draws(spec)
     return {"stature_m": standing_height(motion.skeleton), "measured_stature_m": measured_stature(motion.skeleton, draw),
             "proportion_sd": spec.proportion_sd, "segment_scales": scales.as_dict(),
@@ -308,9 +326,19 @@ def input_record(spec: TakeSpec, inputs: TakeInputs | None = None, cache: dict |
 
 
 def capture_area(rig: str) -> tuple[tuple[float, float], tuple[float, float]]:
-    """Horizontal ``(centre, size)`` (x, y metres) where a performer is seen and found: the
-    rig's capture volume within the box the PVH centring searches; for ``"random"`` rigs
-    (rings of radius >= 3 m) a 3 m square around the rings' target."""
+    """Horizontal ``(centre, size)`` (world x, y, metres) where a performer is seen and found.
+
+    Args:
+        rig: a rig name or TOML path, or ``"random"``.
+
+    Returns:
+        ``((cx, cy), (sx, sy))``: the rig's capture volume within the box the PVH centring
+        searches; for ``"random"`` rigs (rings of radius >= 3 m) that box within a 3 m square
+        around the origin. A size is 0 where the two do not overlap.
+
+    Raises:
+        ConfigError: an unknown rig name or a rig file that does not load.
+    """
     search = CentringConfig()
     lo = np.asarray(search.capture_centre[:2]) - np.asarray(search.capture_size[:2]) / 2
     hi = np.asarray(search.capture_centre[:2]) + np.asarray(search.capture_size[:2]) / 2
@@ -349,7 +377,8 @@ def build_take_scene(spec: TakeSpec, motion: Motion | None = None, inputs: TakeI
 
 
 def take_props(spec: TakeSpec, motion: Motion) -> tuple:
-    """The take's random props (:class:`~synthcap.render.scene.Prop`, from its occluder stream)."""
+    """The ``spec.occluders`` random props (:class:`~synthcap.render.scene.Prop`) of ``spec``, drawn
+    from its seed's occluder stream around the root path of ``motion`` (empty for 0)."""
     if spec.occluders == 0:
         return ()
     return random_occluders(OccluderConfig(count=spec.occluders), take_rngs(spec.seed)["occluders"], motion.root_positions)
@@ -475,7 +504,8 @@ class TakeSynthesizer:
         )
 
     def pvh(self, sample: Sample) -> tuple[np.ndarray, np.ndarray]:
-        """PVH of a sample of this take: ``(C, X, Y, Z)`` float32 occupancy and its ``(3,)`` centre (world m)."""
+        """PVH of ``sample`` (a frame of this take): ``(C, X, Y, Z)`` float32 occupancy and its
+        ``(3,)`` centre (world m); raises ConfigError when the spec has ``pvh=False``."""
         if self._hull is None:
             raise ConfigError(f"take {self.spec.name!r} was not configured with pvh=True")
         return self._hull.of_sample(sample)
@@ -503,6 +533,7 @@ class TakeSynthesizer:
                 "magnetometer": r.magnetometer[p:], "valid": r.valid[p:]}
 
     def close(self) -> None:
+        """Release the renderer (safe to call twice)."""
         if getattr(self, "renderer", None) is not None:
             self.renderer.close()
             self.renderer = None
@@ -515,7 +546,8 @@ class TakeSynthesizer:
 
 
 def motion_type(source: str) -> str:
-    """A label of the motion for per-type tables: the procedural kind or the file stem."""
+    """A label of the motion ``source`` for per-type tables: the procedural kind
+    (``"procedural:walk?seconds=4"`` -> ``"walk"``) or the file stem (without a ``#`` suffix)."""
     if source.startswith("procedural:"):
         return source[len("procedural:"):].split("?")[0]
     return PurePath(source.split("#")[0]).stem

@@ -43,8 +43,9 @@ TotalCapture has one camera calibration per dataset, so every take of one export
 the same cameras (else export them to separate roots). Sequence names: the take's
 ``motion_type`` mapped to TotalCapture's words (:data:`SEQUENCE_WORDS`: walk -> walking,
 random -> freestyle, rom -> rom, acting -> acting; other types keep their own lower-case
-letters and digits), numbered 1, 2, ... per word in the order the takes are given (a folder:
-its takes sorted by name), e.g. ``walking1``, ``walking2``. ``out/synthcap_export.json``
+letters and digits, trailing digits dropped, ``synthetic`` when none are left), numbered
+1, 2, ... per word in the order the takes are given (a folder: its takes sorted by name),
+e.g. ``walking1``, ``walking2``. ``out/synthcap_export.json``
 records which take became which sequence (several subjects can be exported into one root,
 one call each, if they share the cameras).
 """
@@ -100,6 +101,7 @@ class SequenceFiles:
     imu_bone: Path
 
     def all(self) -> list[Path]:
+        """Every path of the sequence: calibrations, videos, mattes, ground truth, IMU files."""
         return [*self.calibration, *self.videos, *self.mattes, self.gt_pos, self.gt_ori, self.sensors,
                 self.aux, self.imu_ref, self.imu_bone]  # fmt: skip
 
@@ -117,7 +119,7 @@ class ExportedSequence:
 
 
 def subject_number(subject: str) -> int:
-    """``"S1"`` / ``"s1"`` -> 1; ConfigError for anything else."""
+    """The number of ``subject``: ``"S1"`` / ``"s1"`` -> 1; ConfigError for anything else."""
     match = re.fullmatch(r"[sS](\d+)", subject)
     if not match:
         raise ConfigError(f"subject must look like 'S1' (S and a number), got {subject!r}")
@@ -130,7 +132,8 @@ def calibration_text(cameras) -> str:
 
 
 def sequence_word(motion_type: str) -> str:
-    """TotalCapture's word for a motion type (see the module notes)."""
+    """TotalCapture's word for ``motion_type`` (:data:`SEQUENCE_WORDS`; another type: its lower-case
+    letters and digits, trailing digits dropped, ``"synthetic"`` when none are left)."""
     word = SEQUENCE_WORDS.get(motion_type.lower())
     if word is None:
         word = re.sub(r"[^a-z0-9]", "", motion_type.lower()).rstrip("0123456789") or "synthetic"
@@ -138,7 +141,8 @@ def sequence_word(motion_type: str) -> str:
 
 
 def sequence_names(motion_types: Sequence[str]) -> list[str]:
-    """``<word><n>`` per take, ``n`` counting from 1 per word in the given order."""
+    """``<word><n>`` per entry of ``motion_types`` (:func:`sequence_word`), ``n`` counting from 1
+    per word in the given order."""
     counts: dict[str, int] = {}
     names = []
     for motion_type in motion_types:
@@ -149,7 +153,21 @@ def sequence_names(motion_types: Sequence[str]) -> list[str]:
 
 
 def sequence_files(out_root: Path, subject: str, sequence: str, views: int, layout: str) -> SequenceFiles:
-    """The paths of one sequence in ``layout`` (see the module notes)."""
+    """Where one sequence's files go (see the module notes).
+
+    Args:
+        out_root: the export root (the TotalCapture dataset folder).
+        subject: ``"S<n>"`` (or ``"s<n>"``).
+        sequence: the sequence name (``"walking1"``).
+        views: number of cameras ``V`` (one video and one matte video each, ``cam1..camV``).
+        layout: ``"distributed"`` or ``"per_sequence"``.
+
+    Returns:
+        The :class:`SequenceFiles` (paths under ``out_root``; nothing is created).
+
+    Raises:
+        ConfigError: a malformed ``subject`` or an unknown ``layout``.
+    """
     n = subject_number(subject)
     upper, lower = f"S{n}", f"s{n}"
     video_names = [f"TC_{upper}_{sequence}_cam{k}.mp4" for k in range(1, views + 1)]
@@ -217,19 +235,38 @@ def _rig_frames(take: Take, path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def vicon_frames(frames: np.ndarray, rest: np.ndarray) -> np.ndarray:
-    """Rig joint frames ``(..., 21, 4)`` -> the real files' Vicon frames V = F G^-1 Q (module notes)."""
+    """The real files' Vicon frames V = F G^-1 Q (module notes) of rig joint frames.
+
+    Args:
+        frames: ``(..., 21, 4)`` wxyz TC21 world joint frames F (Z up) of the take's rig.
+        rest: ``(21, 4)`` wxyz rest frames G of those joints (:mod:`synthcap.motion.rest_frames`).
+
+    Returns:
+        ``(..., 21, 4)`` wxyz Vicon joint frames, still in synthcap's Z-up world.
+    """
     return rotations.multiply(rotations.multiply(frames, rotations.conjugate(rest)), Q_CANONICAL_TO_VICON)
 
 
 def vicon_calibration(calibration: ImuCalibration, rest: np.ndarray) -> ImuCalibration:
-    """The take's calibration with each sensor's offset to its Vicon bone frame, R_ib' = Q^-1 G R_ib."""
+    """``calibration`` with each sensor's offset to its Vicon bone frame, R_ib' = Q^-1 G R_ib.
+
+    Args:
+        calibration: the take's ``ref`` (R_iw) and ``bone`` (R_ib) ``(13, 4)`` wxyz, ``IMU_NAMES``
+            order, relative to the rig's own bone frames.
+        rest: ``(21, 4)`` wxyz TC21 rest frames G of the rig; each sensor takes its segment's.
+
+    Returns:
+        The calibration with ``ref`` unchanged and ``bone`` relative to the Vicon frames, float64.
+    """
     segments = [TC21.index(IMU_SEGMENTS[n]) for n in IMU_NAMES]
     to_vicon = rotations.multiply(rotations.conjugate(Q_CANONICAL_TO_VICON), rest[segments])
     return ImuCalibration(np.asarray(calibration.ref, np.float64), rotations.multiply(to_vicon, calibration.bone))
 
 
 def check_take(take: Take, path: Path) -> None:
-    """Raise InputFormatError naming the take unless it has all TotalCapture needs."""
+    """Raise InputFormatError naming the take and its file ``path`` unless ``take`` has all
+    TotalCapture needs: joint orientations or a stored performer motion, RGB renders, an IMU
+    calibration, and all 21 joints finite in every frame."""
     if getattr(take, "joint_orientations", None) is None and take.info.performer is None:
         raise _no_orientations(take, path)
     if take.rgb is None:
@@ -269,7 +306,9 @@ def _matte_u8(matte: np.ndarray) -> np.ndarray:
 
 
 def write_videos(take: Take, files: SequenceFiles) -> None:
-    """RGB and matte videos, one view per file, streamed frame by frame from the take."""
+    """The RGB and matte videos of ``take`` into ``files`` (``videos``, ``mattes``), one view per
+    file (mp4v at the take's fps and RGB size), streamed frame by frame; SynthcapError when
+    OpenCV cannot open a video writer."""
     fps = float(take.info.fps)
     size = (int(take.rgb.shape[3]), int(take.rgb.shape[2]))
     rgb_writers = _open_writers(files.videos, fps, size)
@@ -286,7 +325,8 @@ def write_videos(take: Take, files: SequenceFiles) -> None:
 
 
 def write_imu(take: Take, files: SequenceFiles, calibration: ImuCalibration) -> None:
-    """The two ``.sensors`` files and the IMU calibration pair (``calibration``: to the Vicon frames)."""
+    """The two ``.sensors`` files of ``take`` and the IMU calibration pair into ``files``
+    (``calibration``: already turned to the Vicon frames, :func:`vicon_calibration`)."""
     names = tuple(take.info.imu_names)
     arrays = [np.asarray(getattr(take, f"imu_{k}")[:]) for k in ("orientation", "acceleration", "gyro", "magnetometer")]
     for p in (files.sensors, files.aux, files.imu_ref):
@@ -297,7 +337,15 @@ def write_imu(take: Take, files: SequenceFiles, calibration: ImuCalibration) -> 
 
 
 def export_take(take: Take, path: Path, files: SequenceFiles) -> None:
-    """Write one take to ``files`` (the calibration included); check it first with :func:`check_take`."""
+    """Write ``take`` (read from ``path``, which errors name) to ``files``, the calibration included.
+
+    Check it first with :func:`check_take`.
+
+    Raises:
+        InputFormatError: the take has no joint orientations and its stored performer does not
+            reproduce its joints.
+        SynthcapError: OpenCV cannot open a video writer.
+    """
     frames, rest = _rig_frames(take, path)
     files.gt_pos.parent.mkdir(parents=True, exist_ok=True)
     write_totalcapture_gt((np.asarray(take.joints[:], dtype=np.float64), vicon_frames(frames, rest)), files.gt_pos,
@@ -331,12 +379,31 @@ def export_totalcapture(
     progress: Callable[[ExportedSequence], None] | None = None,
     overwrite: bool = False,
 ) -> list[ExportedSequence]:
-    """Export takes (one ``.h5`` file, a list, or a generated folder) as TotalCapture subject ``subject``.
+    """Export takes as TotalCapture subject ``subject``.
 
-    Every take needs RGB stored (``store_rgb``), joint orientations and an IMU calibration;
-    all takes must share the cameras. Files of an earlier export are not replaced unless
-    ``overwrite``. Checks run on every take before any file is written.
-    Returns one :class:`ExportedSequence` per take, in order; ``progress`` is called after each.
+    Every take needs RGB stored (``store_rgb``), joint orientations (or a stored performer
+    motion) and an IMU calibration; all takes must share the cameras. Checks run on every
+    take before any file is written. ``out_root/synthcap_export.json`` records the sequences.
+
+    Args:
+        take_paths_or_folder: one ``.h5`` file, a list of them, or a generated folder
+            (:func:`~synthcap.data.hdf5_take.take_paths`).
+        out_root: the export root.
+        subject: ``"S<n>"``.
+        layout: ``"distributed"`` or ``"per_sequence"`` (module notes).
+        progress: called with each :class:`ExportedSequence` once it is written.
+        overwrite: replace files of an earlier export (else they are refused).
+
+    Returns:
+        One :class:`ExportedSequence` per take, in order.
+
+    Raises:
+        ConfigError: an unknown ``layout`` or a malformed ``subject``.
+        InputFormatError: a take lacks what TotalCapture needs (:func:`check_take`), takes have
+            different cameras, or (without ``overwrite``) a target file exists (a
+            ``calibration.cal`` only if it holds other cameras); ``TakeFileError`` (a subclass)
+            for a take file that does not open.
+        SynthcapError: OpenCV cannot open a video writer.
     """
     if layout not in LAYOUTS:
         raise ConfigError(f"unknown layout {layout!r}; choose from {', '.join(LAYOUTS)}")
@@ -406,7 +473,8 @@ def _write_manifest(out_root: Path, layout: str, exported: Sequence[ExportedSequ
 
 
 def add_export_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """``synthcap export-totalcapture <take or folder> <out> [--subject S1] [--layout distributed]``."""
+    """Add ``synthcap export-totalcapture <take or folder> <out> [--subject S1] [--layout distributed]``
+    to ``subparsers`` and return its parser."""
     p = subparsers.add_parser(
         "export-totalcapture",
         help="write generated takes in TotalCapture's on-disk layout (videos, mattes, Vicon, IMU, calibration)",
