@@ -187,3 +187,21 @@ def test_not_a_take_file_is_a_clear_error(tmp_path):
         open_take(other)
     with pytest.raises(TakeFileError, match="no such take file"):
         open_take(tmp_path / "missing.h5")
+
+
+def test_damaged_spec_or_pvh_centres_are_take_file_errors(pvh_written, tmp_path):
+    from synthcap.data.hdf5_take import read_pvh, take_spec_of
+
+    path = tmp_path / "p.h5"
+    shutil.copy(pvh_written[0], path)
+    assert take_spec_of(path)["name"] == PVH_SPEC.name
+    with h5py.File(path, "r+") as f:
+        f.attrs["spec"] = "{not json"
+        del f["pvh_centres"]
+    with pytest.raises(TakeFileError, match=r"p\.h5.*(JSONDecodeError|KeyError)|(JSONDecodeError|KeyError).*p\.h5"):
+        take_spec_of(path)
+    with pytest.raises(TakeFileError, match="KeyError"):
+        read_pvh(path)
+    with h5py.File(path, "r+") as f:
+        del f.attrs["spec"]
+    assert take_spec_of(path) is None

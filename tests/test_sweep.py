@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import h5py
 import pytest
 
 from synthcap.cli import main as synthcap_main
@@ -235,6 +236,7 @@ def _toml(table: dict) -> str:
 def test_generate_with_ray_shards(local_ray, base, tmp_path):
     from synthcap.synth.generate_config import load_config, plan_takes
     from synthcap.data.hdf5_take import is_complete, take_spec_of
+    from synthcap.data.provenance import NOT_RECORDED
     from synthcap.synth.shards import generate_with_engine
 
     config_file = base["root"] / "two.toml"
@@ -248,6 +250,11 @@ def test_generate_with_ray_shards(local_ray, base, tmp_path):
         assert is_complete(path) and take_spec_of(path) == spec.to_dict()
     index = json.loads((tmp_path / "takes" / "index.json").read_text())
     assert [t["name"] for t in index["takes"]] == ["two_000000", "two_000001"] and index["failed"] == []
+    with h5py.File(tmp_path / "takes" / "two_000001.h5", "r+") as f:  # as an older synthcap wrote it
+        for key in ("inputs", "inputs_digest"):
+            del f.attrs[key]
+    again = generate_with_engine(config, tmp_path / "takes", Engine(), shards=2, workers=1, progress=False)
+    assert again.skipped == ["two_000000"] and again.remade == [("two_000001", (NOT_RECORDED,))]
     assert synthcap_main(["generate", str(config_file), "--out", str(tmp_path / "x"), "--ray", "--shard", "0/2"]) == 2
 
 

@@ -591,7 +591,10 @@ def read_pvh(path: str | Path) -> tuple[np.ndarray, np.ndarray] | None:
     with h5py.File(path, "r") as f:
         if "pvh" not in f:
             return None
-        return f["pvh"][()].astype(np.float32), f["pvh_centres"][()]
+        try:
+            return f["pvh"][()].astype(np.float32), f["pvh_centres"][()]
+        except _DAMAGE as exc:
+            raise _damaged(path, exc) from None
 
 
 def take_spec_of(path: str | Path) -> dict[str, Any] | None:
@@ -599,11 +602,16 @@ def take_spec_of(path: str | Path) -> dict[str, Any] | None:
     from (None for other takes).
 
     Raises:
-        TakeFileError: not a complete take file.
+        TakeFileError: not a complete take file, or its spec does not parse.
     """
     check_take_file(path)
     with h5py.File(path, "r") as f:
-        return json.loads(f.attrs["spec"])
+        if "spec" not in f.attrs:
+            return None
+        try:
+            return json.loads(f.attrs["spec"])
+        except _DAMAGE as exc:
+            raise _damaged(path, exc) from None
 
 
 def take_inputs_of(path: str | Path) -> dict[str, Any] | None:

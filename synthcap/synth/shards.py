@@ -16,6 +16,7 @@ from typing import Any
 
 from synthcap.errors import ConfigError
 from synthcap.job_engine import progress_bar, ray_bar_class
+from synthcap.synth.generate import GenerateSummary, generate, write_index
 
 
 def make_shard(config, out: str, shard: tuple[int, int], workers: int, strict: bool, ray_bars: bool) -> dict[str, Any]:
@@ -31,15 +32,13 @@ def make_shard(config, out: str, shard: tuple[int, int], workers: int, strict: b
 
     Returns:
         The :class:`~synthcap.synth.generate.GenerateSummary` fields as a dict (all but
-        ``remade`` and ``seconds``).
+        ``seconds``).
     """
-    from synthcap.synth.generate import generate  # deferred: mujoco is heavy; synth.generate imports this module
-
     summary = generate(config, out, workers, shard, strict, progress=ray_bars, bar=ray_bar_class() if ray_bars else None,
                        desc=f"shard {shard[0]}/{shard[1]}: ", in_process=workers == 1)
     return {"planned": summary.planned, "written": summary.written, "skipped": summary.skipped,
             "failed": summary.failed, "frames": summary.frames, "bytes": summary.bytes,
-            "setup_cpu": summary.setup_cpu, "frames_cpu": summary.frames_cpu}
+            "setup_cpu": summary.setup_cpu, "frames_cpu": summary.frames_cpu, "remade": summary.remade}
 
 
 def generate_with_engine(config, out: str | Path, engine, shards: int | None = None, workers: int = 1,
@@ -63,8 +62,6 @@ def generate_with_engine(config, out: str | Path, engine, shards: int | None = N
         ConfigError: ``workers`` or ``shards`` below 1.
         JobError: a shard failed.
     """
-    from synthcap.synth.generate import GenerateSummary, write_index  # deferred: as in make_shard
-
     if workers < 1 or (shards is not None and shards < 1):
         raise ConfigError(f"--workers and --ray-shards must be >= 1, got {workers} and {shards}")
     start = time.perf_counter()
@@ -79,7 +76,7 @@ def generate_with_engine(config, out: str | Path, engine, shards: int | None = N
         bar = progress_bar(n, "shards", engine.uses_ray, progress)
         for _, part in engine.as_completed():
             summary.planned += part["planned"]
-            for key in ("written", "skipped", "failed"):
+            for key in ("written", "skipped", "failed", "remade"):
                 getattr(summary, key).extend(part[key])
             for key in ("frames", "bytes", "setup_cpu", "frames_cpu"):
                 setattr(summary, key, getattr(summary, key) + part[key])
