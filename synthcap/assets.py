@@ -36,8 +36,8 @@ except ModuleNotFoundError:  # Python 3.10
 class AssetKind:
     """One kind of asset: what it is called in messages and the function that validates it.
 
-    ``parser`` is ``"module:function"``; the function takes the parsed TOML table and the
-    file's path and returns the typed asset (it is imported on first use: the asset modules
+    ``parser`` is ``"module:function"``; the function takes the parsed TOML table (its ``name``
+    defaulted to the file stem) and the file's path and returns the typed asset (it is imported on first use: the asset modules
     import this one).
     """
 
@@ -143,7 +143,8 @@ def load(kind: str, name_or_path: str | Path) -> Any:
     path = find(kind, name_or_path)
     module, function = spec.parser.split(":")
     parse = getattr(importlib.import_module(module), function)
-    return parse(read_toml(path, f"{spec.what} file"), path)
+    table = read_toml(path, f"{spec.what} file")
+    return parse({"name": path.stem, **table}, path)  # every asset is named; the file stem unless it says
 
 
 def read_toml(path: str | Path, what: str = "file") -> dict[str, Any]:

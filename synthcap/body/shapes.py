@@ -119,8 +119,7 @@ def shape_from_table(data: dict[str, Any], path: Path) -> BodyShape:
     Raises:
         ConfigError: naming the file and the key, for a missing, unknown or out-of-range key.
     """
-    table = {"name": path.stem, **data} if isinstance(data, dict) else data
-    return from_table(BodyShape, table, str(path))
+    return from_table(BodyShape, data, str(path))
 
 
 def random_body_shape(base: BodyShape, rng: np.random.Generator, girth_sd: float = 0.08) -> BodyShape:

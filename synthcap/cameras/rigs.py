@@ -119,7 +119,7 @@ def rig_from_table(data: dict[str, Any], path: Path) -> Rig:
     if not 1 <= len(rig.cameras) <= MAX_CAMERAS:
         raise ConfigError(f"{path}: cameras must hold 1 to {MAX_CAMERAS} [[cameras]] tables, got {len(rig.cameras)}")
     cameras = tuple(_camera(c, rig.width, rig.height, i, path) for i, c in enumerate(rig.cameras))
-    return Rig(rig.name or path.stem, cameras, rig.volume.centre, rig.volume.size)
+    return Rig(rig.name, cameras, rig.volume.centre, rig.volume.size)
 
 
 def read_rig(name_or_path: str | Path) -> Rig:

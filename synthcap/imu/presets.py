@@ -38,7 +38,7 @@ def load_preset(name_or_path: str | Path) -> ImuConfig:
 
 def preset_from_table(data: dict[str, Any], path: Path) -> ImuConfig:
     """The ``"imu"`` parser of :mod:`synthcap.assets`: :func:`config_from_dict` with ``name``
-    defaulting to the file stem.
+    already defaulted to the file stem by :func:`synthcap.assets.load`.
 
     Args:
         data: the file's parsed top-level table.
@@ -50,8 +50,7 @@ def preset_from_table(data: dict[str, Any], path: Path) -> ImuConfig:
     Raises:
         ConfigError: naming the file and the dotted key, for an unknown key or a bad value.
     """
-    table = {"name": path.stem, **data} if isinstance(data, dict) else data
-    return config_from_dict(table, where=str(path))
+    return config_from_dict(data, where=str(path))
 
 
 def config_from_dict(data: dict[str, Any], where: str = "config") -> ImuConfig:

@@ -132,8 +132,7 @@ def plate_from_table(data: dict[str, Any], path: Path) -> PlateSpec:
         ConfigError: naming the file and the key, for a missing, unknown or out-of-range key,
             or a geom or tree line naming a texture the file does not define.
     """
-    table = {"name": path.stem, **data} if isinstance(data, dict) else data
-    plate = from_table(PlateSpec, table, str(path))
+    plate = from_table(PlateSpec, data, str(path))
     names = sorted(t.name for t in plate.textures)
     users = [(f"geoms[{i}]", g.texture) for i, g in enumerate(plate.geoms)]
     users += [("treeline", plate.treeline.texture)] if plate.treeline is not None else []

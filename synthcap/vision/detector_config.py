@@ -245,7 +245,7 @@ def config_from_dict(data: dict, where: str = "detector config") -> DetectorConf
 
 def preset_from_table(data: dict[str, Any], path: Path) -> DetectorConfig:
     """The ``"detectors"`` parser of :mod:`synthcap.assets`: :func:`config_from_dict` with
-    ``name`` defaulting to the file stem.
+    ``name`` already defaulted to the file stem by :func:`synthcap.assets.load`.
 
     Args:
         data: the file's parsed top-level table.
@@ -257,8 +257,7 @@ def preset_from_table(data: dict[str, Any], path: Path) -> DetectorConfig:
     Raises:
         ConfigError: naming the file and the dotted key, for an unknown key or a bad value.
     """
-    table = {"name": path.stem, **data} if isinstance(data, dict) else data
-    return config_from_dict(table, str(path))
+    return config_from_dict(data, str(path))
 
 
 def load_detector_config(name_or_path: str | Path) -> DetectorConfig:

@@ -489,7 +489,7 @@ def fault_config_from_dict(data: dict[str, Any], source: str = "<dict>") -> Matt
     """Build a :class:`MatteFaultConfig` from a parsed TOML table (``name`` plus one table per section).
 
     Args:
-        data: the table; ``name`` defaults to the stem of ``source``.
+        data: the table (``name`` defaults to ``"clean"``; :func:`synthcap.assets.load` gives the file stem).
         source: where it came from, for error messages.
 
     Returns:
@@ -499,8 +499,7 @@ def fault_config_from_dict(data: dict[str, Any], source: str = "<dict>") -> Matt
         ConfigError: an unknown key or section, a value out of its bounds, bad hole radii or
             an unknown segment; the message names ``source``.
     """
-    table = {"name": Path(source).stem, **data} if isinstance(data, dict) else data
-    config = from_table(MatteFaultConfig, table, source)
+    config = from_table(MatteFaultConfig, data, source)
     _check_holes(config.holes, source)
     return config
 
@@ -512,7 +511,7 @@ def available_fault_presets() -> tuple[str, ...]:
 
 def preset_from_table(data: dict[str, Any], path: Path) -> MatteFaultConfig:
     """The ``"vision"`` parser of :mod:`synthcap.assets`: :func:`fault_config_from_dict` of the
-    file's parsed table ``data``, with ``path`` named in messages and its stem the default ``name``;
+    file's parsed table ``data`` (its ``name`` defaulted to the file stem by the loader), with ``path`` named in messages;
     ConfigError as there."""
     return fault_config_from_dict(data, str(path))
 
