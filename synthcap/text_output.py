@@ -2,8 +2,8 @@
 
 A writer that is killed half-way must leave the old file or the new one, never half of one
 that a later read takes as valid, so every text file the project writes (TotalCapture-format
-exports, sweep tables) goes through :func:`write_text_atomic`: a temporary file beside the
-target, then one ``os.replace``.
+exports, sweep tables and configs, take indexes, fine-tune records) goes through
+:func:`write_text_atomic`: a temporary file beside the target, then one ``os.replace``.
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from synthcap.eval.tables import results_table
-from synthcap.sweep.toml_write import write_text
+from synthcap.text_output import write_text_atomic
 
 RESULT_FILE = "result.json"
 CSV_FILE = "results.csv"
@@ -84,7 +84,7 @@ def summarise(evaluation, rows: Sequence[str], fps: float) -> dict[str, Any]:
 def write_result(folder: str | Path, definition: dict, result: dict[str, Any]) -> Path:
     """Write ``result`` and its cell ``definition`` as ``result.json`` in ``folder`` (atomic:
     temporary file + rename); returns the path."""
-    return write_text(Path(folder) / RESULT_FILE, json.dumps({"definition": definition, **result}, indent=1))
+    return write_text_atomic(Path(folder) / RESULT_FILE, json.dumps({"definition": definition, **result}, indent=1))
 
 
 def read_result(folder: str | Path, definition: dict) -> dict[str, Any] | None:

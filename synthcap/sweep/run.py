@@ -34,7 +34,7 @@ from synthcap.sweep.jobs import JobOptions, make_takes, prepare_base, run_cell
 from synthcap.sweep.results import CSV_FILE, read_result, results_csv
 from synthcap.sweep.spec import SweepSpec
 from synthcap.sweep.tables import tables_markdown
-from synthcap.sweep.toml_write import write_text
+from synthcap.text_output import write_text_atomic
 
 TABLES_FILE = "tables.md"
 PLAN_FILE = "plan.json"
@@ -67,7 +67,7 @@ def base_value(spec: SweepSpec) -> Any:
 def _write_plan(spec: SweepSpec, out: Path, cells: list[Cell]) -> Path:
     cells_json = [{"cell": c.id, "folder": c.folder, "values": c.definition["values"], "seed": c.seed,
                    "data": {j.role: j.folder for j in c.data_jobs()}} for c in cells]
-    return write_text(out / PLAN_FILE, json.dumps({"spec": spec.source, "name": spec.name,
+    return write_text_atomic(out / PLAN_FILE, json.dumps({"spec": spec.source, "name": spec.name,
                                                   "axes": [a.name for a in spec.axes], "cells": cells_json}, indent=1))
 
 
@@ -87,10 +87,10 @@ def write_outputs(spec: SweepSpec, out: Path, cells: list[Cell], results: dict[s
     from synthcap.sweep.plots import plot_against_axis, plot_against_time  # deferred: cv2 is heavy (eval.plots)
 
     done = [(c, results[c.id]) for c in cells if c.id in results]
-    written = [write_text(out / CSV_FILE, results_csv([a.name for a in spec.axes], done))]
+    written = [write_text_atomic(out / CSV_FILE, results_csv([a.name for a in spec.axes], done))]
     if not final or len(done) < len(cells):
         return written
-    written.append(write_text(out / TABLES_FILE, tables_markdown(spec, done, base_value(spec))))
+    written.append(write_text_atomic(out / TABLES_FILE, tables_markdown(spec, done, base_value(spec))))
     for i, a in enumerate(spec.axes):
         written.append(plot_against_axis(spec, done, i, out / "plots" / f"mpjpe_{a.name}.png"))
     if "imu" in spec.axes[0].axis.streams:

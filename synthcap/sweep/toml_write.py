@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 from pathlib import Path
 from typing import Any
 
 from synthcap.errors import ConfigError
+from synthcap.text_output import write_text_atomic
 
 _BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 
@@ -70,17 +70,6 @@ def dumps(table: dict[str, Any], header: str = "") -> str:
     return "\n".join(lines).lstrip("\n") + "\n"
 
 
-def write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (temporary file + rename): a killed sweep leaves
-    the old file or the new one, never half of one. Returns the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-    return path
-
-
 def write_toml(path: str | Path, table: dict[str, Any], header: str = "") -> Path:
     """Write ``table`` to ``path`` as TOML (``header``: comment lines first), atomically; returns the path."""
-    return write_text(path, dumps(table, header))
+    return write_text_atomic(path, dumps(table, header))

@@ -45,6 +45,7 @@ from synthcap.data.provenance import changed_inputs
 from synthcap.errors import SynthcapError
 from synthcap.synth.generate_config import GenerateConfig, plan_takes, shard_takes
 from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer, input_record
+from synthcap.text_output import write_text_atomic
 
 INDEX_VERSION = 1
 _PR_SET_PDEATHSIG = 1
@@ -400,10 +401,7 @@ def write_index(out_dir: str | Path, failed: list[dict[str, str]] | None = None,
     entries = index_entries(out_dir) if entries is None else entries
     data = {"format": "synthcap-index", "version": INDEX_VERSION, "takes": entries,
             "frames": sum(e["frames"] for e in entries), "failed": failed or []}
-    tmp = out_dir / f".{INDEX_FILE}.{os.getpid()}.tmp"
-    tmp.write_text(json.dumps(data, indent=1))
-    os.replace(tmp, path)
-    return path
+    return write_text_atomic(path, json.dumps(data, indent=1))
 
 
 class TakeIndex:

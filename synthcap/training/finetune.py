@@ -33,7 +33,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -52,6 +51,7 @@ from synthcap.solve.take_solve import TakeSolveConfig
 from synthcap.training.provenance import state_digest
 from synthcap.training.stages import build_task, fraction_task
 from synthcap.training.trainer import Task, Trainer, fit_and_finish, placement
+from synthcap.text_output import write_text_atomic
 
 RECORD = "finetune.json"
 SPLIT_FOLDER = "train_takes"
@@ -168,9 +168,7 @@ def split_source(takes: Sequence[str | Path], folder: Path) -> str:
     check_not_test(paths)
     folder.mkdir(parents=True, exist_ok=True)
     index = folder / INDEX_FILE
-    tmp = index.with_name(index.name + f".{os.getpid()}.partial")
-    tmp.write_text(json.dumps({"takes": [{"file": str(p)} for p in paths]}, indent=1) + "\n")
-    os.replace(tmp, index)
+    write_text_atomic(index, json.dumps({"takes": [{"file": str(p)} for p in paths]}, indent=1) + "\n")
     return str(folder)
 
 
@@ -356,10 +354,7 @@ def write_record(out: Path, config: FinetuneConfig, stage_config: StageConfig, k
               "items_total": int(total), "items_used": int(len(keep)), "config": to_table(stage_config)}
     out.mkdir(parents=True, exist_ok=True)
     path = out / RECORD
-    tmp = path.with_name(path.name + f".{os.getpid()}.partial")
-    tmp.write_text(json.dumps(record, indent=1) + "\n")
-    os.replace(tmp, path)
-    return path
+    return write_text_atomic(path, json.dumps(record, indent=1) + "\n")
 
 
 __all__ = ["FinetuneConfig", "check_not_test", "finetune_stage_config", "fraction_task", "load_checkpoint", "load_pretrained",
