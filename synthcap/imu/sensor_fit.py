@@ -18,8 +18,12 @@ measurements of the real sensor and its surroundings, never from the filter's er
 - the inertial sensors' axes (:func:`fit_axes`): each one's scale-factor / cross-axis /
   misalignment matrix against the optical frame, the accelerometer's on the quasi-static
   samples (gravity, whose direction the optical orientation gives exactly) with its bias, the
-  gyro's over the movement phase with the bias it has while moving, whose change from its
-  bias at rest is the gyro's motion bias (the filters learn the bias at rest);
+  gyro's over the movement phase;
+- the gyro's motion bias (:func:`fit_motion_bias`): how its bias in motion differs from its
+  bias at rest (which the filters learn), read off the drift of its strapdown orientation
+  from the optical one over windows of the movement phase, not off the mean of its rate
+  residual: hand-held motion has a body-frame mean rate of degrees per second (a swing's
+  rectified coning), along which a rate-domain bias and the axes matrix trade off;
 - the room (:func:`fit_gradient`): the field's gradient along the optical positions;
 - magnetic disturbances (:func:`fit_carried_magnet`, :func:`fit_dipole`): a magnet carried
   with the sensor is a constant sensor-frame field over the stretch where the field's norm
@@ -46,6 +50,7 @@ from synthcap.imu.config import (
 )
 from synthcap.imu.ideal import SiteSplines
 from synthcap.imu.magnetic import MU0_OVER_4PI_UT, gradient_field
+from synthcap.imu.noise import motion_activity
 
 G = 9.81
 OPTICAL_CUTOFF_HZ = 15.0  # low-pass of the optical poses (best agreement with the real gyro)
@@ -64,6 +69,9 @@ AXES_RIDGE = 0.01  # pull of the axes fits towards identity, per sample (relativ
 STATIC_ACC = 0.5  # m/s^2: quasi-static samples have an optical linear acceleration below this
 STATIC_RATE = 0.5  # rad/s ... and an angular rate below this
 GAP_MARGIN_S = 1.0  # samples this near an optical gap (filled by interpolation) are not used
+# the motion bias's windows: long enough that a bias of 0.01 deg/s (0.1 deg of drift) stands
+# above the optical pose's noise at the ends, short enough that the drift stays small-angle
+MOTION_BIAS_WINDOW_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -327,6 +335,59 @@ def fit_inertial_axes(trial: BroadTrial, splines: SiteSplines, earth: EarthField
     return acc, gyro
 
 
+def fit_motion_bias(trial: BroadTrial, splines: SiteSplines, earth: EarthFieldConfig, gyro_delay: float,
+                    axes: np.ndarray, rest_bias: np.ndarray) -> np.ndarray:
+    """The gyro's bias change in motion, as its orientation drift shows it: over consecutive
+    windows of ``MOTION_BIAS_WINDOW_S`` in the movement phase (both ends at least
+    ``GAP_MARGIN_S`` from an optical gap), the strapdown integral of the readings less the rest
+    bias, with the axes matrix undone, is compared with the optical orientation change. A
+    bias d (scaled by the motion activity u(t), :func:`~synthcap.imu.noise.motion_activity`,
+    as the simulator applies it) makes the world-frame error rotation of a window
+    ``(sum_t u(t) R(t) dt) M^-1 d`` (first order); the windows' equations are solved for d by
+    least squares. This is the drift an orientation filter integrates; the mean of the rate
+    residual (:func:`fit_axes`'s bias) is not, where the body-frame rate has a mean that the
+    axes matrix and the bias share.
+
+    Args:
+        trial: the BROAD trial.
+        splines: the splines of its optical trajectory.
+        earth: the rest field.
+        gyro_delay: the gyro's latency, seconds (:func:`fit_delays`).
+        axes: ``(3, 3)`` the gyro's axes matrix M (:func:`fit_inertial_axes`).
+        rest_bias: ``(3,)`` its bias at rest, rad/s.
+
+    Returns:
+        ``(3,)`` rad/s, sensor frame; zeros when no window fits in the movement phase.
+    """
+    n = int(round(MOTION_BIAS_WINDOW_S * trial.fs))
+    dt = 1.0 / trial.fs
+    idx = np.flatnonzero(trial.movement)
+    margin = int(GAP_MARGIN_S * trial.fs)
+    gap = ~np.isfinite(trial.quat).all(axis=-1)
+    near_gap = np.convolve(gap.astype(float), np.ones(2 * margin + 1), mode="same") > 0
+    starts = np.arange(idx[0], idx[-1] + 1 - n, n)
+    starts = starts[~near_gap[starts] & ~near_gap[starts + n]]
+    if starts.size == 0:
+        return np.zeros(3)
+    # reading i is the mean rate over [t_i - delay - dt/2, t_i - delay + dt/2]
+    times = np.arange(trial.num_samples) / trial.fs - gyro_delay
+    ideal = splines.sample(times, earth)
+    activity = motion_activity(ideal.angular_rate, ideal.specific_force, trial.fs)[:, 0]
+    rate = np.linalg.solve(axes, (trial.gyro - rest_bias).T).T
+    window = starts[:, None] + np.arange(n)
+    inc = rotations.from_axis_angle(rate[window] * dt)  # (W, n, 4)
+    q = inc[:, 0]
+    for j in range(1, n):
+        q = rotations.multiply(q, inc[:, j])
+    ends = splines.orientations(np.stack([times[starts], times[starts + n]]).ravel() - 0.5 * dt)[:, 0].reshape(2, -1, 4)
+    optical = rotations.multiply(rotations.conjugate(ends[0]), ends[1])
+    error_world = rotations.rotate(ends[1], rotations.to_axis_angle(rotations.multiply(rotations.conjugate(optical), q)))
+    orientation = ideal.orientations[:, 0]
+    design = np.einsum("wn,wnij->wij", activity[window], rotations.to_matrix(orientation[window])) * dt
+    solution = np.linalg.lstsq(design.reshape(-1, 3), error_world.reshape(-1), rcond=None)[0]
+    return axes @ solution
+
+
 def fit_gradient(trial: BroadTrial, orientation: np.ndarray, earth: EarthFieldConfig,
                  exclude: CarriedMagnet | None = None) -> FieldGradientConfig:
     """The room's field gradient about the first optical position: least squares of the
@@ -459,8 +520,9 @@ def fitted_preset(trial: BroadTrial, name: str | None = None) -> ImuConfig:
     acc_delay, gyro_delay, mag_delay = fit_delays(trial, splines, earth)
     mag_rate = held_rate(trial.mag, trial.fs)
     fits = {key: fit_noise(getattr(trial, key)[rest], trial.fs) for key in ("acc", "gyro", "mag")}
-    (acc_axes, acc_bias), (gyro_axes, gyro_moving_bias) = fit_inertial_axes(trial, splines, earth, acc_delay, gyro_delay)
+    (acc_axes, acc_bias), (gyro_axes, _) = fit_inertial_axes(trial, splines, earth, acc_delay, gyro_delay)
     gyro_bias = trial.gyro[rest].mean(axis=0)
+    motion_bias = fit_motion_bias(trial, splines, earth, gyro_delay, gyro_axes, gyro_bias)
     b = earth.magnitude_uT
     mag_q = splines.orientations(np.arange(trial.num_samples) / trial.fs - mag_delay)[:, 0]  # the poses it read
     carried = fit_carried_magnet(trial, mag_q, earth)
@@ -475,7 +537,7 @@ def fitted_preset(trial: BroadTrial, name: str | None = None) -> ImuConfig:
         sampling=SamplingConfig(internal_rate_hz=2.0 * trial.fs, output_fps=trial.fs),
         earth_field=earth,
         accelerometer=_inertial(fits["acc"], acc_bias, acc_delay, ACC_RANGE, acc_axes),
-        gyroscope=_inertial(fits["gyro"], gyro_bias, gyro_delay, GYRO_RANGE, gyro_axes, gyro_moving_bias - gyro_bias),
+        gyroscope=_inertial(fits["gyro"], gyro_bias, gyro_delay, GYRO_RANGE, gyro_axes, motion_bias),
         magnetometer=MagnetometerConfig(noise_density=fits["mag"].noise_density / b, delay_s=mag_delay, rate_hz=mag_rate,
                                         matrix=tuple(float(v) for v in iron.ravel()), offset=tuple(float(v) for v in offset / b)),
         field_gradient=gradient,
