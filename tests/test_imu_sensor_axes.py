@@ -1,12 +1,18 @@
 """The inertial sensors' measured axes and motion bias (issue 14's BROAD sim/real ratios):
-each mechanism against its parameters, and the fit that reads them off a recording."""
+each mechanism against its parameters, and the fits that read them off a recording."""
+
+import dataclasses
 
 import numpy as np
 import pytest
 
+from synthcap.imu.broad import load_trial, optical_trajectory
+from synthcap.imu.broad_check import simulated_readings
 from synthcap.imu.config import InertialSensorConfig
+from synthcap.imu.ideal import SiteSplines
 from synthcap.imu.noise import MOTION_TAU_S, corrupt_inertial, motion_activity
-from synthcap.imu.sensor_fit import fit_axes
+from synthcap.imu.sensor_fit import OPTICAL_CUTOFF_HZ, fit_axes, fit_motion_bias, fitted_preset
+from test_imu_support import MOCAP
 
 FS = 200.0
 K = np.array([[1.01, 0.004, -0.002], [-0.003, 0.995, 0.006], [0.001, -0.005, 1.004]])
@@ -48,3 +54,31 @@ def test_axes_fit_reads_back_a_known_matrix_and_bias():
     m, b = fit_axes(readings, ideal, np.ones(len(t), bool), FS)
     np.testing.assert_allclose(m, K, atol=2e-3)  # ridge towards I costs a little
     np.testing.assert_allclose(b, bias, atol=5e-3)
+
+
+@pytest.fixture(scope="module")
+def swing():
+    """75 s of BROAD's fast translation trial (10 s of rest, then the hand-held swing)."""
+    path = MOCAP.parent / "broad" / "16_undisturbed_fast_translation_B.hdf5"
+    if not path.exists():
+        pytest.skip("../shared/broad not here")
+    return load_trial(path).sliced(25.0, 100.0)
+
+
+@pytest.mark.parametrize("shift", [(0.002, -0.001, 0.0015), (0.0, 0.0, 0.0)])
+def test_motion_bias_fit_reads_back_the_simulated_one(swing, shift):
+    # the simulator driven by the trial's optical motion, with a known axes matrix, rest bias
+    # and motion bias, and the white noise measured on the trial (no bias wander: the test
+    # is of the fit, handed the rest bias); the fit gets the simulated gyro and the motion,
+    # with the optical system losing the sensor for 0.5 s at 56 s (a window's end: that
+    # window is left out)
+    fitted = fitted_preset(swing)
+    gyro = dataclasses.replace(fitted.gyroscope, matrix=tuple(K.ravel()), motion_bias=shift, bias_instability=0.0)
+    out, truth = simulated_readings(swing, seed=0, preset=dataclasses.replace(fitted, gyroscope=gyro))
+    t = np.arange(swing.num_samples) / swing.fs
+    lost = (t > 31.0) & (t < 31.5)
+    sim = dataclasses.replace(swing, gyro=out.gyro[:, 0], quat=np.where(lost[:, None], np.nan, truth))
+    splines = SiteSplines(optical_trajectory(sim, OPTICAL_CUTOFF_HZ))
+    est = fit_motion_bias(sim, splines, fitted.earth_field, gyro.delay_s, K, np.asarray(gyro.bias))
+    # white noise of 1e-4 rad/s/sqrt(Hz) averages to 1.3e-5 rad/s over the minute of motion
+    np.testing.assert_allclose(est, shift, atol=5e-5)
