@@ -302,6 +302,13 @@ def fit_axes(readings: np.ndarray, ideal: np.ndarray, use: np.ndarray, fs: float
     return _affine_towards_identity(x, y, AXES_RIDGE, float(np.sqrt(np.mean(np.sum(x * x, axis=-1)))))
 
 
+def _near_gap(trial: BroadTrial) -> np.ndarray:
+    """``(N,)`` bool: samples within ``GAP_MARGIN_S`` of a sample the optical system lost."""
+    margin = int(GAP_MARGIN_S * trial.fs)
+    gap = ~np.isfinite(trial.quat).all(axis=-1)
+    return np.convolve(gap.astype(float), np.ones(2 * margin + 1), mode="same") > 0
+
+
 def fit_inertial_axes(trial: BroadTrial, splines: SiteSplines, earth: EarthFieldConfig, acc_delay: float,
                       gyro_delay: float) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
     """:func:`fit_axes` of the accelerometer on the quasi-static samples (optical linear
@@ -321,9 +328,7 @@ def fit_inertial_axes(trial: BroadTrial, splines: SiteSplines, earth: EarthField
         rad/s, the gyro's bias in motion).
     """
     times = np.arange(trial.num_samples) / trial.fs
-    margin = int(GAP_MARGIN_S * trial.fs)
-    gap = ~np.isfinite(trial.quat).all(axis=-1)
-    near_gap = np.convolve(gap.astype(float), np.ones(2 * margin + 1), mode="same") > 0
+    near_gap = _near_gap(trial)
     acc_ideal = splines.sample(times - acc_delay, earth)
     gyro_ideal = splines.sample(times - gyro_delay, earth)
     sos = butter(2, AXES_LOWPASS_HZ / (0.5 * trial.fs), output="sos")
@@ -362,9 +367,7 @@ def fit_motion_bias(trial: BroadTrial, splines: SiteSplines, earth: EarthFieldCo
     n = int(round(MOTION_BIAS_WINDOW_S * trial.fs))
     dt = 1.0 / trial.fs
     idx = np.flatnonzero(trial.movement)
-    margin = int(GAP_MARGIN_S * trial.fs)
-    gap = ~np.isfinite(trial.quat).all(axis=-1)
-    near_gap = np.convolve(gap.astype(float), np.ones(2 * margin + 1), mode="same") > 0
+    near_gap = _near_gap(trial)
     starts = np.arange(idx[0], idx[-1] + 1 - n, n)
     starts = starts[~near_gap[starts] & ~near_gap[starts + n]]
     if starts.size == 0:
