@@ -6,10 +6,12 @@ publication's metric against the optical truth; (b) the sensor model driven by t
 own optical motion, with the preset measured on that trial (noise and bias instability from
 the Allan deviation of its rest samples, biases, latencies, the magnetometer's rate, the
 room's field gradient, magnets, taps: synthcap/imu/sensor_fit.py), the same filters on the
-simulated readings, the same metric. Prints the per-trial table, the filter speeds on this
-CPU, writes a PNG and a JSON, and ends with the summary line.
+simulated readings, the same metric. With several ``--seeds`` a trial's simulated error is
+the mean over the seeds' runs (the ratio of one seed moves by 0.2-0.3 between seeds) and the
+table gives its spread. Prints the per-trial table, the filter speeds on this CPU, writes a
+PNG and a JSON, and ends with the summary line (of the seed means).
 
-    .venv/bin/python scripts/imu_vs_broad.py [--root ../shared/broad] [--out out/imu_vs_broad] [--seed 0] [--trials 02 30]
+    .venv/bin/python scripts/imu_vs_broad.py [--root ../shared/broad] [--out out/imu_vs_broad] [--seeds 0 1 2] [--trials 02 30]
 """
 
 from __future__ import annotations
@@ -75,11 +77,17 @@ def plot(results: dict, path: Path) -> Path:
     return path
 
 
+def seed_mean(runs: list[dict[str, float]]) -> dict[str, float]:
+    """The mean of each error (total / heading / inclination, degrees) over the seeds' runs."""
+    return {k: float(np.mean([r[k] for r in runs])) for k in runs[0]}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--root", type=Path, default=Path(__file__).resolve().parents[1].parent / "shared" / "broad")
     ap.add_argument("--out", type=Path, default=Path("out") / "imu_vs_broad")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0], metavar="K",
+                    help="the simulation's noise seeds; a trial's simulated error is their runs' mean (default: 0)")
     ap.add_argument("--trials", nargs="+", default=None, metavar="NN",
                     help="only these trials (their two-digit numbers, e.g. 02 30); default: all")
     args = ap.parse_args()
@@ -93,21 +101,25 @@ def main() -> None:
         trial = load_trial(path)
         preset = fitted_preset(trial)
         real = real_runs(trial, ahrs_cfg)
-        sim = simulated_runs(trial, ahrs_cfg, args.seed, preset=preset)
+        sims = {seed: simulated_runs(trial, ahrs_cfg, seed, preset=preset) for seed in args.seeds}
         for f in FILTER_NAMES:
             speeds[f].append(real[f].samples_per_s)
-        results[trial.name] = {"real": {f: r.errors for f, r in real.items()}, "sim": {f: r.errors for f, r in sim.items()},
+        results[trial.name] = {"real": {f: r.errors for f, r in real.items()},
+                               "sim": {f: seed_mean([s[f].errors for s in sims.values()]) for f in FILTER_NAMES},
+                               "sim_seeds": {seed: {f: r.errors for f, r in s.items()} for seed, s in sims.items()},
                                "preset": dataclasses.asdict(preset)}
     header = f"{'trial':38s} " + " ".join(f"{'real ' + f:>14s}" for f in FILTER_NAMES) + " " + \
-        " ".join(f"{'sim ' + f:>14s}" for f in FILTER_NAMES) + f" {'sim/real ours':>14s} {'sim/real vqf':>13s}"
-    print("total RMSE (deg), BROAD metric (heading / inclination in the JSON)")
+        " ".join(f"{'sim ' + f:>14s}" for f in FILTER_NAMES) + f" {'sim/real ours':>14s} {'seeds min-max':>14s} {'sim/real vqf':>13s}"
+    print(f"total RMSE (deg), BROAD metric (heading / inclination in the JSON); sim: mean over seeds {args.seeds}")
     print(header)
     ratios = []
     for name, r in results.items():
         real = [r["real"][f]["total"] for f in FILTER_NAMES]
         sim = [r["sim"][f]["total"] for f in FILTER_NAMES]
+        per_seed = [s["ours"]["total"] / real[0] for s in r["sim_seeds"].values()]
         ratios.append(sim[0] / real[0])
-        print(f"{name:38s} " + " ".join(f"{v:14.2f}" for v in real + sim) + f" {sim[0] / real[0]:14.2f} {sim[1] / real[1]:13.2f}")
+        print(f"{name:38s} " + " ".join(f"{v:14.2f}" for v in real + sim) +
+              f" {sim[0] / real[0]:14.2f} {f'{min(per_seed):.2f}-{max(per_seed):.2f}':>14s} {sim[1] / real[1]:13.2f}")
     means = {f: float(np.mean([r["real"][f]["total"] for r in results.values()])) for f in FILTER_NAMES}
     sim_means = {f: float(np.mean([r["sim"][f]["total"] for r in results.values()])) for f in FILTER_NAMES}
     print(f"{'mean':38s} " + " ".join(f"{means[f]:14.2f}" for f in FILTER_NAMES) + " " +

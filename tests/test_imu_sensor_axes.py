@@ -1,5 +1,6 @@
 """The inertial sensors' measured axes and motion bias (issue 14's BROAD sim/real ratios):
-each mechanism against its parameters, and the fits that read them off a recording."""
+each mechanism against its parameters, the fits that read them off a recording, and the
+motion activity that applies the motion bias."""
 
 import dataclasses
 
@@ -11,7 +12,9 @@ from synthcap.imu.broad_check import simulated_readings
 from synthcap.imu.config import InertialSensorConfig
 from synthcap.imu.ideal import SiteSplines
 from synthcap.imu.noise import MOTION_TAU_S, corrupt_inertial, motion_activity
-from synthcap.imu.sensor_fit import OPTICAL_CUTOFF_HZ, fit_axes, fit_motion_bias, fitted_preset
+from synthcap.imu.sensor_fit import (
+    OPTICAL_CUTOFF_HZ, fit_axes, fit_motion_bias, fitted_preset, rest_field, sensor_trajectory, still_samples,
+)
 from test_imu_support import MOCAP
 
 FS = 200.0
@@ -82,3 +85,31 @@ def test_motion_bias_fit_reads_back_the_simulated_one(swing, shift):
     est = fit_motion_bias(sim, splines, fitted.earth_field, gyro.delay_s, K, np.asarray(gyro.bias))
     # white noise of 1e-4 rad/s/sqrt(Hz) averages to 1.3e-5 rad/s over the minute of motion
     np.testing.assert_allclose(est, shift, atol=5e-5)
+
+
+def test_motion_activity_at_rest_comes_from_the_sensor_not_the_optical_jitter():
+    # BROAD trial 07 lies still for 24 s before its fast rotations: its accelerometer never
+    # leaves g by the motion threshold there, but the optical position's jitter, twice
+    # differentiated, does; the sensor's trajectory holds the pose where the readings say
+    # it lies still, so the simulated motion bias is not applied at rest
+    path = MOCAP.parent / "broad" / "07_undisturbed_fast_rotation_B.hdf5"
+    if not path.exists():
+        pytest.skip("../shared/broad not here")
+    trial = load_trial(path).sliced(0.0, 40.0)
+    still = still_samples(trial)
+    rest = np.arange(trial.num_samples)[trial.rest_slices()[0]]
+    assert still[rest].mean() > 0.95 and not np.any(still & trial.movement)
+    t = np.arange(trial.num_samples) / trial.fs
+    earth = rest_field(trial)
+
+    def activity(traj):
+        ideal = SiteSplines(traj).sample(t, earth)
+        return motion_activity(ideal.angular_rate, ideal.specific_force, trial.fs)[:, 0], ideal
+
+    held, ideal = activity(sensor_trajectory(trial))
+    jittery, _ = activity(optical_trajectory(trial, OPTICAL_CUTOFF_HZ))
+    real = motion_activity((trial.gyro - trial.gyro[rest].mean(axis=0))[:, None], trial.acc[:, None], trial.fs)[:, 0]
+    assert real[rest].mean() < 0.01 and held[rest].mean() < 0.01 and jittery[rest].mean() > 0.1
+    assert np.abs(held - real)[trial.movement].mean() < 0.02  # in motion the simulated activity is the sensor's
+    inner = rest[int(trial.fs) : -int(trial.fs)]  # the held pose's rate is zero away from the stretch's ends
+    assert np.abs(ideal.angular_rate[inner, 0]).max() < 1e-6

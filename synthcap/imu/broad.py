@@ -156,15 +156,19 @@ def fill_gaps(values: np.ndarray) -> np.ndarray:
     return np.stack([np.interp(idx, idx[ok], values[ok, d]) for d in range(values.shape[1])], axis=-1)
 
 
-def optical_trajectory(trial: BroadTrial, cutoff_hz: float) -> SiteTrajectory:
+def optical_trajectory(trial: BroadTrial, cutoff_hz: float, still: np.ndarray | None = None) -> SiteTrajectory:
     """The trial's optical motion as a one-sensor :class:`SiteTrajectory` (ENU world = the
     simulator's Z-up world), gaps filled and low-passed: the optical noise would otherwise
     dominate the derivatives that give the ideal gyro and accelerometer readings (0.1 mm of
-    noise at 286 Hz is ~8 m/s^2 twice differentiated).
+    noise at 286 Hz is ~8 m/s^2 twice differentiated). Where the sensor lies still
+    (``still``), the pose is held at its mean over each still stretch: what is left of the
+    optical noise after the low-pass (0.1-0.3 m/s^2 twice differentiated) is the cameras',
+    not motion the sensor experiences.
 
     Args:
         trial: the BROAD trial.
         cutoff_hz: cut-off of the zero-phase 4th-order Butterworth low-pass, Hz (below fs / 2).
+        still: ``(N,)`` bool, samples at which the sensor is known to lie still; None: none.
 
     Returns:
         The trajectory: ``times`` ``(N,)`` s from the trial's start, ``positions`` ``(N, 1, 3)``
@@ -177,8 +181,22 @@ def optical_trajectory(trial: BroadTrial, cutoff_hz: float) -> SiteTrajectory:
     ok = np.isfinite(q).all(axis=-1)
     flips = np.cumsum(np.r_[False, np.sum(q[ok][1:] * q[ok][:-1], axis=-1) < 0]) % 2
     q[ok] *= np.where(flips, -1.0, 1.0)[:, None]  # sign-continuous, so components interpolate
+    pos = np.array(trial.pos)
+    if still is not None:
+        _hold_still_stretches(q, pos, still)
     sos = butter(4, cutoff_hz / (0.5 * trial.fs), output="sos")
     quat = rotations.normalize(sosfiltfilt(sos, fill_gaps(q), axis=0))
-    pos = sosfiltfilt(sos, fill_gaps(trial.pos), axis=0)
+    pos = sosfiltfilt(sos, fill_gaps(pos), axis=0)
     times = np.arange(trial.num_samples) / trial.fs
     return SiteTrajectory(times, pos[:, None], quat[:, None])
+
+
+def _hold_still_stretches(quat: np.ndarray, pos: np.ndarray, still: np.ndarray) -> None:
+    """In place: over each run of ``still`` samples, the sign-continuous ``(N, 4)`` quaternions
+    and ``(N, 3)`` positions (NaN where lost) are replaced by their mean over the run's finite ones."""
+    edges = np.flatnonzero(np.diff(np.r_[0, still.astype(int), 0]))
+    for a, b in zip(edges[::2], edges[1::2]):
+        seen = np.isfinite(quat[a:b]).all(axis=-1) & np.isfinite(pos[a:b]).all(axis=-1)
+        if seen.any():
+            quat[a:b] = rotations.normalize(quat[a:b][seen].mean(axis=0))
+            pos[a:b] = pos[a:b][seen].mean(axis=0)

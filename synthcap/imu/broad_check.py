@@ -17,10 +17,10 @@ import numpy as np
 
 from synthcap import rotations
 from synthcap.imu.ahrs import run_ahrs
-from synthcap.imu.broad import ENU_FROM_NWU, BroadTrial, broad_errors, optical_trajectory
+from synthcap.imu.broad import ENU_FROM_NWU, BroadTrial, broad_errors
 from synthcap.imu.config import AhrsConfig, ImuConfig, OrientationConfig
 from synthcap.imu.library_filters import LIBRARY_FILTERS
-from synthcap.imu.sensor_fit import OPTICAL_CUTOFF_HZ, fitted_preset, rest_field
+from synthcap.imu.sensor_fit import fitted_preset, rest_field, sensor_trajectory
 from synthcap.imu.simulate import random_streams, resolve_config, simulate_sites
 
 FILTER_NAMES = ("ours", "vqf", "imufusion")
@@ -93,7 +93,7 @@ def simulated_readings(trial: BroadTrial, seed: int = 0, preset: ImuConfig | Non
         (magnetometer in a.u.) and the motion's ``(N, 4)`` wxyz sensor -> ENU orientations.
     """
     cfg = resolve_config(replace(preset or fitted_preset(trial), orientation=OrientationConfig(mode="true")))
-    traj = optical_trajectory(trial, OPTICAL_CUTOFF_HZ)
+    traj = sensor_trajectory(trial)
     out = simulate_sites(traj, cfg, traj.times, random_streams(seed))
     return out, out.true_orientation[:, 0]
 

@@ -152,13 +152,29 @@ class CarriedMagnet:
     """A magnet (or magnetised object: a phone, a watch, a magnet on the board) that moves
     with the sensors: a constant field ``field_au`` (a.u., sensor frame) added to what the
     magnetometers of ``sensors`` (indices; empty: all) see from ``start_s`` to ``end_s``
-    (seconds of the take), switched on and off over ``ramp_s`` (as it is brought near)."""
+    (seconds of the take), switched on and off over ``ramp_s`` (as it is brought near).
+
+    ``path_s`` / ``path_au``: a measured field history instead: keyframe times (s, increasing)
+    and the field at each (3 values per keyframe, a.u., sensor frame), linearly interpolated,
+    zero before the first keyframe and after the last. A magnet brought near by hand comes
+    along a path, so its field at the sensor turns and grows on the way, which a ramp of the
+    final field cannot show (a filter's magnetometer gate may accept the first part). With a
+    path, ``field_au`` / ``start_s`` / ``end_s`` / ``ramp_s`` only describe it (the plateau
+    and where it is reached) and are not used."""
 
     field_au: tuple[float, float, float] = (0.0, 0.0, 0.0)
     start_s: float = 0.0
     end_s: float = math.inf
     ramp_s: float = field(default=0.5, metadata=NONNEG)
     sensors: tuple[int, ...] = ()
+    path_s: tuple[float, ...] = ()
+    path_au: tuple[float, ...] = ()
+
+    def __post_init__(self):
+        if len(self.path_au) != 3 * len(self.path_s):
+            raise ValueError(f"path_au needs 3 values per path_s keyframe ({3 * len(self.path_s)}), got {len(self.path_au)}")
+        if any(b <= a for a, b in zip(self.path_s, self.path_s[1:])):
+            raise ValueError("path_s must increase")
 
 
 @dataclass(frozen=True)

@@ -91,7 +91,8 @@ def field_at(points: np.ndarray, dipoles: tuple[Dipole, ...], earth: EarthFieldC
 def carried_field(times: np.ndarray, n_sensors: int, magnets: tuple[CarriedMagnet, ...]) -> np.ndarray:
     """The field of magnets carried with the sensors (a phone, a watch): constant in the sensor
     frame, brought in and taken away with a smoothstep over ``ramp_s``, so the field never
-    jumps faster than a hand moves a magnet.
+    jumps faster than a hand moves a magnet, or the measured history of a magnet's ``path_s``
+    / ``path_au`` keyframes (:class:`CarriedMagnet`).
 
     Args:
         times: ``(N,)`` sample times, seconds.
@@ -104,8 +105,17 @@ def carried_field(times: np.ndarray, n_sensors: int, magnets: tuple[CarriedMagne
     """
     out = np.zeros((times.shape[0], n_sensors, 3))
     for m in magnets:
-        ramp = max(m.ramp_s, 1e-9)
-        on = smoothstep((times - m.start_s) / ramp + 0.5) * smoothstep((m.end_s - times) / ramp + 0.5)
         sensors = list(m.sensors) if m.sensors else list(range(n_sensors))
-        out[:, sensors] += on[:, None, None] * np.asarray(m.field_au)
+        out[:, sensors] += _magnet_history(times, m)[:, None]
     return out
+
+
+def _magnet_history(times: np.ndarray, magnet: CarriedMagnet) -> np.ndarray:
+    """``(N, 3)`` a.u., sensor frame: one carried magnet's field at ``times`` (s), from its
+    keyframes when it has a path, else its plateau between smoothstep ramps."""
+    if magnet.path_s:
+        keys = np.asarray(magnet.path_au, np.float64).reshape(-1, 3)
+        return np.stack([np.interp(times, magnet.path_s, keys[:, d], left=0.0, right=0.0) for d in range(3)], axis=-1)
+    ramp = max(magnet.ramp_s, 1e-9)
+    on = smoothstep((times - magnet.start_s) / ramp + 0.5) * smoothstep((magnet.end_s - times) / ramp + 0.5)
+    return on[:, None] * np.asarray(magnet.field_au)

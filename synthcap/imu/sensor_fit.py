@@ -38,6 +38,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.ndimage import uniform_filter1d
 from scipy.optimize import least_squares
 from scipy.signal import butter, sosfiltfilt
 
@@ -48,9 +49,9 @@ from synthcap.imu.config import (
     CarriedMagnet, Dipole, EarthFieldConfig, FieldGradientConfig, ImuConfig, InertialSensorConfig, MagnetometerConfig, SamplingConfig,
     ShockConfig,
 )
-from synthcap.imu.ideal import SiteSplines
+from synthcap.imu.ideal import SiteSplines, SiteTrajectory
 from synthcap.imu.magnetic import MU0_OVER_4PI_UT, gradient_field
-from synthcap.imu.noise import motion_activity
+from synthcap.imu.noise import MOTION_FORCE, MOTION_RATE, motion_activity
 
 G = 9.81
 OPTICAL_CUTOFF_HZ = 15.0  # low-pass of the optical poses (best agreement with the real gyro)
@@ -58,6 +59,13 @@ WHITE_TAU_S = 0.1  # the -1/2 slope is read on tau <= this
 ACC_RANGE = 16.0 * G  # myon aktos-t full scales: +/-16 g, +/-2000 deg/s
 GYRO_RANGE = np.radians(2000.0)
 CARRIED_NORM_DEV = 0.15  # a carried magnet: a sensor-frame residual field above this share of the Earth's
+# its path in and out: the residual low-passed at this rate (Hz), sampled every this many s,
+# from where it rises above this share of the Earth field (the undisturbed residual stays
+# under 0.03) to where it comes within this share of the plateau
+PATH_LOWPASS_HZ = 5.0
+PATH_STEP_S = 0.05
+PATH_ONSET = 0.05
+PATH_SETTLE = 0.1
 REST_FIELD_DEV = 0.03  # the rest phase ends early where the world-frame field leaves its start by this share
 IRON_RIDGE = 0.01  # pull of the soft-iron fit towards identity, per sample (relative to |b|^2)
 DIPOLE_MIN_UT = 6.0  # a room magnet: a world-frame residual above this (the undisturbed trials stay under 4 uT)
@@ -69,6 +77,8 @@ AXES_RIDGE = 0.01  # pull of the axes fits towards identity, per sample (relativ
 STATIC_ACC = 0.5  # m/s^2: quasi-static samples have an optical linear acceleration below this
 STATIC_RATE = 0.5  # rad/s ... and an angular rate below this
 GAP_MARGIN_S = 1.0  # samples this near an optical gap (filled by interpolation) are not used
+STILL_SMOOTH_S = 0.2  # the still test looks at moving means this long (s), as the filter's rest test
+STILL_MIN_S = 1.0  # and at stretches at least this long (s)
 # the motion bias's windows: long enough that a bias of 0.01 deg/s (0.1 deg of drift) stands
 # above the optical pose's noise at the ends, short enough that the drift stays small-angle
 MOTION_BIAS_WINDOW_S = 10.0
@@ -173,6 +183,37 @@ def _finite_rest(trial: BroadTrial) -> np.ndarray:
     return rest[: moved[0]] if moved.size else rest
 
 
+def still_samples(trial: BroadTrial) -> np.ndarray:
+    """Where the sensor lies still, by its own readings: outside the movement phase, stretches
+    of at least ``STILL_MIN_S`` whose gyro (less its rest bias) and specific force (less g),
+    as ``STILL_SMOOTH_S`` moving means, stay under the simulator's motion thresholds
+    (:data:`~synthcap.imu.noise.MOTION_RATE`, :data:`~synthcap.imu.noise.MOTION_FORCE`).
+
+    Args:
+        trial: the BROAD trial.
+
+    Returns:
+        ``(N,)`` bool.
+    """
+    width = max(1, int(round(STILL_SMOOTH_S * trial.fs)))
+    gyro = uniform_filter1d(trial.gyro - trial.gyro[_finite_rest(trial)].mean(axis=0), width, axis=0, mode="nearest")
+    acc = uniform_filter1d(trial.acc, width, axis=0, mode="nearest")
+    quiet = ~trial.movement & (np.linalg.norm(gyro, axis=-1) < MOTION_RATE) & (np.abs(np.linalg.norm(acc, axis=-1) - G) < MOTION_FORCE)
+    edges = np.flatnonzero(np.diff(np.r_[0, quiet.astype(int), 0]))
+    still = np.zeros(trial.num_samples, bool)
+    for a, b in zip(edges[::2], edges[1::2]):
+        if (b - a) / trial.fs >= STILL_MIN_S:
+            still[a:b] = True
+    return still
+
+
+def sensor_trajectory(trial: BroadTrial) -> SiteTrajectory:
+    """The motion the sensor experiences: the optical one (:func:`optical_trajectory`,
+    ``OPTICAL_CUTOFF_HZ``), held still where the sensor's readings say it lies still
+    (:func:`still_samples`)."""
+    return optical_trajectory(trial, OPTICAL_CUTOFF_HZ, still_samples(trial))
+
+
 def held_rate(samples: np.ndarray, fs: float) -> float:
     """The rate at which a sensor really samples when its readings at ``fs`` repeat between samples.
 
@@ -204,20 +245,25 @@ def magnetometer_residual(trial: BroadTrial, orientation: np.ndarray, earth: Ear
     return sensor, rotations.rotate(orientation, sensor)
 
 
-def fit_carried_magnet(trial: BroadTrial, orientation: np.ndarray, earth: EarthFieldConfig) -> CarriedMagnet | None:
+def fit_carried_magnet(trial: BroadTrial, orientation: np.ndarray, earth: EarthFieldConfig,
+                       delay_s: float = 0.0) -> CarriedMagnet | None:
     """A magnet carried with the sensor: the longest stretch where the sensor-frame residual
     field (low-passed at 1 Hz) exceeds ``CARRIED_NORM_DEV`` of the Earth field. Unlike the
     field's norm, this residual is constant while the magnet rides along, whatever the
-    sensor's orientation.
+    sensor's orientation: its plateau is the residual's mean there. The magnet's arrival and
+    departure are its measured path (:func:`_magnet_path`): brought by hand, it comes along a
+    path on which its field at the sensor turns and grows (trial 33: first along the sensor's
+    x axis, half an Earth field for a second, before it settles along z).
 
     Args:
         trial: the BROAD trial.
         orientation: ``(N, 4)`` wxyz sensor -> ENU poses of the readings.
         earth: the rest field.
+        delay_s: the magnetometer's latency (the reading at t is of the field at t - delay_s), s.
 
     Returns:
-        The :class:`CarriedMagnet` (its mean field there, a.u., sensor frame; start / end s,
-        1 s ramp), or None when no stretch lasts 2 s.
+        The :class:`CarriedMagnet` (its plateau, a.u., sensor frame; start / end s where the
+        stretch begins and ends; the path's keyframes), or None when no stretch lasts 2 s.
     """
     sensor, _ = magnetometer_residual(trial, orientation, earth)
     sos = butter(2, 1.0 / (0.5 * trial.fs), output="sos")
@@ -228,11 +274,46 @@ def fit_carried_magnet(trial: BroadTrial, orientation: np.ndarray, earth: EarthF
     if not runs:
         return None
     start, stop = max(runs, key=lambda r: r[1] - r[0])
-    # the magnet comes and goes within about a second: time the ramp from where the residual
-    # crosses half its plateau
-    inner = slice(start + int(trial.fs), max(stop - int(trial.fs), start + int(trial.fs) + 1))
-    extra = sensor[inner].mean(axis=0)
-    return CarriedMagnet(tuple(float(v) for v in extra / earth.magnitude_uT), start / trial.fs, stop / trial.fs, ramp_s=1.0)
+    plateau, path_s, path_au = _magnet_path(sensor / earth.magnitude_uT, start, stop, trial.fs)
+    return CarriedMagnet(tuple(float(v) for v in plateau), float(start / trial.fs - delay_s), float(stop / trial.fs - delay_s),
+                         ramp_s=1.0, path_s=tuple(float(v - delay_s) for v in path_s),
+                         path_au=tuple(float(v) for v in path_au.ravel()))
+
+
+def _magnet_path(residual: np.ndarray, start: int, stop: int, fs: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A carried magnet's plateau and path from the sensor-frame residual ``(N, 3)`` (a.u.)
+    and its stretch ``[start, stop)`` (samples).
+
+    The residual is low-passed at ``PATH_LOWPASS_HZ``; the plateau is the residual's mean
+    where it stays within ``PATH_SETTLE`` of it (from the stretch's inner part, refined once);
+    the keyframes are zero where the residual last rises above ``PATH_ONSET`` before the
+    stretch, the residual every ``PATH_STEP_S`` until it settles, the plateau until it last
+    leaves it, the residual again, and zero where it falls under the onset.
+
+    Returns:
+        ``(plateau (3,), times (K,) s of the readings, keys (K, 3))``, a.u., sensor frame.
+    """
+    sos = butter(2, PATH_LOWPASS_HZ / (0.5 * fs), output="sos")
+    smooth = sosfiltfilt(sos, residual, axis=0)
+    second = int(fs)
+    first, last = start + second, max(stop - second, start + second + 1)
+    for _ in range(2):
+        plateau = residual[first:last].mean(axis=0)
+        near = np.flatnonzero(np.linalg.norm(smooth[start:stop] - plateau, axis=-1) < PATH_SETTLE * np.linalg.norm(plateau))
+        if near.size < 2:  # never settles: the inner part's mean, reached at the stretch's middle
+            near = np.array([(stop - start) // 2] * 2)
+            break
+        first, last = start + near[0], start + near[-1] + 1
+    weak = np.flatnonzero(np.linalg.norm(smooth, axis=-1) < PATH_ONSET)
+    before, after = weak[weak < start], weak[weak >= stop]
+    arrive = before[-1] if before.size else 0
+    departed = after[0] if after.size else residual.shape[0] - 1
+    step = max(1, int(round(PATH_STEP_S * fs)))
+    ramp_in = np.arange(arrive + step, first, step)
+    ramp_out = np.arange(last - 1 + step, departed, step)
+    index = np.r_[arrive, ramp_in, first, last - 1, ramp_out, departed]
+    keys = np.vstack([np.zeros(3), smooth[ramp_in], plateau, plateau, smooth[ramp_out], np.zeros(3)])
+    return plateau, index / fs, keys
 
 
 def _earth_vector(earth: EarthFieldConfig) -> np.ndarray:
@@ -242,11 +323,13 @@ def _earth_vector(earth: EarthFieldConfig) -> np.ndarray:
 
 
 def _usable(trial: BroadTrial, exclude: CarriedMagnet | None) -> np.ndarray:
-    """Samples with an optical pose and no carried magnet nearby."""
+    """Samples with an optical pose and no carried magnet nearby (within ``ramp_s`` of its
+    path, or of its stretch)."""
     ok = np.isfinite(trial.quat).all(axis=-1)
     if exclude is not None:
         t = np.arange(trial.num_samples) / trial.fs
-        ok &= (t < exclude.start_s - exclude.ramp_s) | (t > exclude.end_s + exclude.ramp_s)
+        first, last = (exclude.path_s[0], exclude.path_s[-1]) if exclude.path_s else (exclude.start_s, exclude.end_s)
+        ok &= (t < first - exclude.ramp_s) | (t > last + exclude.ramp_s)
     return ok
 
 
@@ -519,7 +602,7 @@ def fitted_preset(trial: BroadTrial, name: str | None = None) -> ImuConfig:
     """
     rest = _finite_rest(trial)
     earth = rest_field(trial)
-    splines = SiteSplines(optical_trajectory(trial, OPTICAL_CUTOFF_HZ))
+    splines = SiteSplines(sensor_trajectory(trial))
     acc_delay, gyro_delay, mag_delay = fit_delays(trial, splines, earth)
     mag_rate = held_rate(trial.mag, trial.fs)
     fits = {key: fit_noise(getattr(trial, key)[rest], trial.fs) for key in ("acc", "gyro", "mag")}
@@ -528,13 +611,13 @@ def fitted_preset(trial: BroadTrial, name: str | None = None) -> ImuConfig:
     motion_bias = fit_motion_bias(trial, splines, earth, gyro_delay, gyro_axes, gyro_bias)
     b = earth.magnitude_uT
     mag_q = splines.orientations(np.arange(trial.num_samples) / trial.fs - mag_delay)[:, 0]  # the poses it read
-    carried = fit_carried_magnet(trial, mag_q, earth)
+    # a held sample's delay is, on average, half a sample of the magnetometer's own rate
+    mag_delay = max(mag_delay - (0.5 / mag_rate if mag_rate else 0.0), 0.0)
+    carried = fit_carried_magnet(trial, mag_q, earth, mag_delay)
     iron, offset = fit_iron(trial, mag_q, earth, exclude=carried)
     corrected = replace(trial, mag=np.linalg.solve(iron, (trial.mag - offset).T).T)
     gradient = fit_gradient(corrected, mag_q, earth, exclude=carried)
     dipole = fit_dipole(corrected, mag_q, earth, exclude=carried, gradient=gradient)
-    # a held sample's delay is, on average, half a sample of the magnetometer's own rate
-    mag_delay = max(mag_delay - (0.5 / mag_rate if mag_rate else 0.0), 0.0)
     return ImuConfig(
         name=name or f"broad_{trial.name}",
         sampling=SamplingConfig(internal_rate_hz=2.0 * trial.fs, output_fps=trial.fs),
