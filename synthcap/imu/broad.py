@@ -162,8 +162,9 @@ def optical_trajectory(trial: BroadTrial, cutoff_hz: float, still: np.ndarray | 
     dominate the derivatives that give the ideal gyro and accelerometer readings (0.1 mm of
     noise at 286 Hz is ~8 m/s^2 twice differentiated). Where the sensor lies still
     (``still``), the pose is held at its mean over each still stretch: what is left of the
-    optical noise after the low-pass (0.1-0.3 m/s^2 twice differentiated) is the cameras',
-    not motion the sensor experiences.
+    optical noise after the low-pass (about 0.2 m/s^2 RMS twice differentiated at 15 Hz on
+    several trials, where the accelerometer's own noise is 0.07) is the cameras', not motion
+    the sensor experiences.
 
     Args:
         trial: the BROAD trial.
