@@ -1,6 +1,7 @@
 """An IMU preset measured on a real recording with optical truth (a BROAD trial).
 
-Everything the simulator then does with the trial's optical motion comes from these
+Everything the simulator then does with the trial's optical motion (held still where the
+sensor's readings say it lies still: :func:`sensor_trajectory`) comes from these
 measurements of the real sensor and its surroundings, never from the filter's error:
 
 - noise (:func:`fit_noise`): per sensor the Allan deviation of the rest samples before the
@@ -27,8 +28,9 @@ measurements of the real sensor and its surroundings, never from the filter's er
 - the room (:func:`fit_gradient`): the field's gradient along the optical positions;
 - magnetic disturbances (:func:`fit_carried_magnet`, :func:`fit_dipole`): a magnet carried
   with the sensor is a constant sensor-frame field over the stretch where the field's norm
-  departs from the Earth's; a magnet lying in the room is a dipole fitted (position and
-  moment) to the world-frame field residual along the optical positions;
+  departs from the Earth's, brought and taken away along its measured path; a magnet lying
+  in the room is a dipole fitted (position and moment) to the world-frame field residual
+  along the optical positions;
 - taps (:func:`fit_shocks`): the high-passed accelerometer's impulses: their rate, median
   peak and spread, axis, ring frequency and decay.
 """
@@ -300,14 +302,14 @@ def _magnet_path(residual: np.ndarray, start: int, stop: int, fs: float) -> tupl
     for _ in range(2):
         plateau = residual[first:last].mean(axis=0)
         near = np.flatnonzero(np.linalg.norm(smooth[start:stop] - plateau, axis=-1) < PATH_SETTLE * np.linalg.norm(plateau))
-        if near.size < 2:  # never settles: the inner part's mean, reached at the stretch's middle
-            near = np.array([(stop - start) // 2] * 2)
+        if near.size < 2:  # never settles: the inner part's mean, over the inner part
             break
         first, last = start + near[0], start + near[-1] + 1
     weak = np.flatnonzero(np.linalg.norm(smooth, axis=-1) < PATH_ONSET)
     before, after = weak[weak < start], weak[weak >= stop]
-    arrive = before[-1] if before.size else 0
-    departed = after[0] if after.size else residual.shape[0] - 1
+    # the keyframes must increase where the stretch touches the recording's ends
+    arrive = min(before[-1] if before.size else 0, first - 1)
+    departed = max(after[0] if after.size else residual.shape[0] - 1, last)
     step = max(1, int(round(PATH_STEP_S * fs)))
     ramp_in = np.arange(arrive + step, first, step)
     ramp_out = np.arange(last - 1 + step, departed, step)
