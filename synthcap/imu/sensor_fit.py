@@ -255,7 +255,7 @@ def fit_carried_magnet(trial: BroadTrial, orientation: np.ndarray, earth: EarthF
     sensor's orientation: its plateau is the residual's mean there. The magnet's arrival and
     departure are its measured path (:func:`_magnet_path`): brought by hand, it comes along a
     path on which its field at the sensor turns and grows (trial 33: first along the sensor's
-    x axis, half an Earth field for a second, before it settles along z).
+    x axis, 0.3-0.5 Earth fields for 2 s, before it settles along z).
 
     Args:
         trial: the BROAD trial.
