@@ -12,9 +12,10 @@ from synthcap.errors import (
 
 __version__ = "0.1.0"
 
-from synthcap.envs import register_envs  # noqa: E402  (after the errors the env module uses)
+from synthcap.envs import register_when_imported  # noqa: E402  (after the errors the env module uses)
 
-register_envs()  # gymnasium id "synthcap/MocapReplay-v0"; idempotent, does not import MuJoCo
+# gymnasium id "synthcap/MocapReplay-v0": registered when Gymnasium loads (importing synthcap does not load it)
+register_when_imported()
 
 __all__ = [
     "CalibrationFormatError",

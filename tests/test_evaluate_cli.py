@@ -12,7 +12,7 @@ from synthcap.data.hdf5_take import read_take, write_take
 from synthcap.data.sample import select_joints
 from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 from synthcap.errors import InputFormatError
-from synthcap.eval.cli_evaluate import add_evaluate_parser
+from synthcap.cli.evaluate import add_evaluate_parser
 
 SPECS = (
     TakeSpec("walk_male", "procedural:walk?seconds=3&seed=1", seed=5, body="male", width=240, height_px=136,

@@ -15,10 +15,10 @@ from synthcap.motion.joint_sets import IMU_NAMES, IMU_SEGMENTS, TC21
 from synthcap.cameras import read_calibration
 from synthcap.datasets.totalcapture.export import (
     MANIFEST,
-    add_export_parser,
     export_totalcapture,
     sequence_names,
 )
+from synthcap.cli.export_totalcapture import add_export_parser
 from synthcap.data.hdf5_take import read_take, write_take
 from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 from synthcap.errors import ConfigError, InputFormatError

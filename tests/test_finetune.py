@@ -19,7 +19,7 @@ from synthcap.datasets.totalcapture.protocol import Protocol, import_split, sele
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.models.config import stage_config_from_dict
 from synthcap.training import checkpoint_path, run_stage
-from synthcap.training.cli_finetune import add_finetune_parser
+from synthcap.cli.finetune import add_finetune_parser
 from synthcap.training.finetune import FinetuneConfig, run_finetune
 
 FRAMES = 8

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from synthcap.synth.generate import generate
-from synthcap.synth.generate_cli import add_generate_parser
+from synthcap.cli.generate import add_generate_parser
 from synthcap.synth.generate_config import config_from_dict, load_config, plan_takes, shard_takes
 from synthcap.data.hdf5_take import PARTIAL_SUFFIX, TakeFileError, is_complete, open_take, read_take
 from synthcap.errors import ConfigError, SynthcapError

@@ -21,7 +21,7 @@ from synthcap.errors import ConfigError, InputFormatError
 from synthcap.eval.evaluate import load_predictions
 from synthcap.models.config import stage_config_from_dict
 from synthcap.predict import PVH, PosePipeline
-from synthcap.predict.cli_infer import add_infer_parser
+from synthcap.cli.infer import add_infer_parser
 from synthcap.sweep.axes import axis
 from synthcap.training import build_task, checkpoint_path, load_model, run_stage
 from synthcap.training.finetune import load_checkpoint, load_pretrained

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from synthcap.data.hdf5_take import TakeFileError, write_take
-from synthcap.data.inspect_take import add_inspect_parser, schema_lines
+from synthcap.cli.inspect import add_inspect_parser
+from synthcap.data.inspect_take import schema_lines
 from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 
 

@@ -23,7 +23,8 @@ from synthcap.models.config import stage_config_from_dict
 from synthcap.predict import (
     AVERAGED, DENSE, IMU_LSTM, PVH, PVH_LSTM, ROWS, SOLVED_IMU, PipelineCheckpoints, PosePipeline, write_predictions,
 )
-from synthcap.predict.cli_infer import add_infer_parser, output_paths
+from synthcap.cli.infer import add_infer_parser
+from synthcap.predict.cli_infer import output_paths
 from synthcap.solve.solved_files import write_solved_dir
 from synthcap.solve.take_solve import TakeSolveConfig, solve_take
 from synthcap.training import build_task, checkpoint_path, load_model, run_stage

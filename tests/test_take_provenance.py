@@ -21,7 +21,7 @@ from synthcap.errors import InputFormatError
 from synthcap.motion.rest_frames import rest_frames
 from synthcap.solve.take_solve import TakeSolveConfig, performer, solve_take, take_motion
 from synthcap.synth.generate import generate
-from synthcap.synth.generate_cli import add_generate_parser
+from synthcap.cli.generate import add_generate_parser
 from synthcap.synth.generate_config import config_from_dict
 from synthcap.synth.synthesis import SYNTHESIS_VERSION, TakeSpec, TakeSynthesizer, input_record, load_take_motion
 

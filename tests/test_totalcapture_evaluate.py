@@ -21,7 +21,7 @@ from synthcap.datasets.totalcapture.cache import import_totalcapture
 from synthcap.datasets.totalcapture.options import TotalCaptureOptions
 from synthcap.datasets.totalcapture.reader import read_cameras
 from synthcap.errors import ConfigError, InputFormatError
-from synthcap.eval.cli_evaluate import add_evaluate_parser
+from synthcap.cli.evaluate import add_evaluate_parser
 from synthcap.eval.evaluate import EvalConfig, Evaluation, evaluate_take
 from synthcap.eval.totalcapture_eval import load_pipeline, predict_takes, tri_cpm_real
 from synthcap.models.config import stage_config_from_dict

@@ -28,7 +28,7 @@ from synthcap.datasets.totalcapture import (
     parse_sequence,
     read_sequence,
 )
-from synthcap.datasets.totalcapture.cli import add_import_parser
+from synthcap.cli.import_totalcapture import add_import_parser
 from synthcap.datasets.totalcapture.video import VideoStream, estimate_clean_plate, matte_image
 from synthcap.errors import CalibrationFormatError, ConfigError, InputFormatError, MotionFormatError, SensorFormatError
 from synthcap.imu.calibration import bone_orientations

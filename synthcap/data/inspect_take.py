@@ -217,23 +217,6 @@ def write_take_contact_sheet(path: str | Path, out: str | Path | None = None, fr
     return out
 
 
-def add_inspect_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add ``synthcap inspect <take.h5> [--frame N] [--out PNG]`` to ``subparsers`` (``func``:
-    :func:`run_inspect`) and return its parser."""
-    p = subparsers.add_parser(
-        "inspect",
-        help="print a take file's schema summary and write a contact sheet PNG of one frame",
-        description="Print the attributes and datasets (shape, dtype, chunks, compression) of a synthcap "
-        "HDF5 take and write a contact sheet: per view the matte with the projected ground-truth "
-        "skeleton, the semantic channels, RGB / labels if stored, and the IMU traces over the take.",
-    )
-    p.add_argument("take", type=Path, help="take file (.h5)")
-    p.add_argument("--frame", type=int, default=None, help="frame to show (default: the middle one)")
-    p.add_argument("--out", type=Path, default=None, help="PNG path (default: <take>.png beside it)")
-    p.set_defaults(func=run_inspect)
-    return p
-
-
 def run_inspect(args: argparse.Namespace) -> int:
     """Print the schema summary of the take file of the parsed ``args`` (``take``) and write its
     contact sheet (``frame``, ``out``); returns the exit code 0."""

@@ -50,7 +50,7 @@ def predict_trusted_rows(takes, checkpoint: str | Path, rows: Sequence[str] | No
         ConfigError: rows the checkpoint or the takes (no video) cannot give.
         InputFormatError: a bad checkpoint or take file.
     """
-    # deferred: h5py and torch (the predict package) are heavy (keeps the CLI parser light)
+    # deferred: h5py and torch (the predict package) are heavy
     from synthcap.data.hdf5_take import open_take, take_paths
     from synthcap.eval.totalcapture_eval import imu_only_takes
     from synthcap.predict.cli_infer import select_rows
@@ -102,25 +102,9 @@ def _imu_rows(chosen: tuple[str, ...], asked: bool, blind: list[str], log: Calla
     return kept
 
 
-def add_predict_rows_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``predict-rows`` subcommand (sets ``func``) to ``subparsers``; returns its parser."""
-    p = subparsers.add_parser(
-        "predict-rows", help="predict a checkpoint's evaluation rows over a folder of takes, a take at a time",
-        description="The rows a stage checkpoint gives (PVH, PVH-LSTM, Solved IMU, IMU-LSTM, Averaged fusion, "
-        "Dense fusion through its recorded [inputs]; Tri-CPM-LSTM for a Tri-CPM LSTM), each take predicted "
-        "whole (the numbers of synthcap infer's streaming), written as synthcap evaluate --predictions files "
-        "with each take's trust ('<take>/valid', '<take>/confidence': where a sensor or view was out).")
-    p.add_argument("takes", type=Path, help="folder of take files (*.h5) or one take")
-    p.add_argument("--checkpoint", type=Path, required=True, help="a stage checkpoint (.pt)")
-    p.add_argument("--out", type=Path, required=True, help="predictions .npz (several rows: <stem>_<row>.npz beside it)")
-    p.add_argument("--rows", nargs="+", default=None, metavar="ROW", help="rows to write (default: all it gives)")
-    p.set_defaults(func=run_predict_rows)
-    return p
-
-
 def run_predict_rows(args: argparse.Namespace) -> int:
     """``synthcap predict-rows`` with the parsed ``args``: write the rows' predictions files; returns 0."""
-    # deferred: torch is heavy (keeps the CLI parser light)
+    # deferred: torch is heavy
     from synthcap.predict.cli_infer import output_paths
     from synthcap.predict.pipeline import write_predictions
 
@@ -132,4 +116,4 @@ def run_predict_rows(args: argparse.Namespace) -> int:
     return 0
 
 
-__all__ = ["add_predict_rows_parser", "predict_rows", "predict_trusted_rows"]
+__all__ = ["predict_rows", "predict_trusted_rows", "run_predict_rows"]

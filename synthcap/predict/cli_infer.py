@@ -1,6 +1,6 @@
 """``synthcap infer TAKES --checkpoint CKPT --out predictions.npz``: the whole pipeline
-streamed frame by frame over take files (the lead wires :func:`add_infer_parser` into
-:mod:`synthcap.cli`).
+streamed frame by frame over take files (:func:`run_infer`; its parser is
+:mod:`synthcap.cli.infer`).
 
 Writes one predictions ``.npz`` per row (take name -> ``(T, J, 3)`` world metres and the
 take's trust, ``<take>/valid`` and ``<take>/confidence`` ``(T, J)``: the format ``synthcap
@@ -26,45 +26,6 @@ from synthcap.predict.speed import NET_PARTS, check_speed_options, speed_up
 from synthcap.predict.vision_process import VisionProcess, parts_left_here
 from synthcap.validity import concatenate
 
-SOLVE_METHODS = ("full", "orientation")  # synthcap.solve.take_solve.METHODS (not imported: keeps --help light)
-
-
-def add_infer_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``infer`` subcommand (sets ``func``) to ``subparsers``; returns its parser."""
-    p = subparsers.add_parser(
-        "infer", help="run the fusion pipeline frame by frame over takes and write the estimated joints",
-        description="Streams every frame of every take through the pipeline of the checkpoints: the PVH from "
-        "the take's mattes and semantic channels (or its stored PVH), the IMU solve, the convnet and the LSTMs "
-        "with their look-back, the fusion. Any stage checkpoint works: the upstream checkpoints come from the "
-        "[inputs] its config recorded (a fusion or finetune checkpoint gives every row).")
-    p.add_argument("takes", type=Path, help="a take file (.h5) or a folder of takes")
-    p.add_argument("--checkpoint", type=Path, required=True, help="a stage checkpoint (.pt), e.g. fusion/checkpoints/last.pt")
-    p.add_argument("--out", type=Path, required=True, help="predictions .npz (several rows: <stem>_<row>.npz beside it)")
-    p.add_argument("--rows", nargs="+", default=None, metavar="ROW",
-                   help="rows to write, by name or file slug (PVH, PVH-LSTM, 'Solved IMU', IMU-LSTM, "
-                   "'Averaged fusion', 'Dense fusion'); default: every row the checkpoints give")
-    p.add_argument("--prior", default=None, help="PCA pose prior .npz for the IMU solve (default: the one the IMU "
-                   "LSTM's solved training files were made with, else none)")
-    p.add_argument("--solve", default=None, choices=SOLVE_METHODS, help="IMU solve method (default: as trained, else full)")
-    p.add_argument("--device", default="cpu", help="torch device for the networks (cpu, cuda, cuda:1)")
-    p.add_argument("--threads", type=int, default=0, help="torch intra-op threads (0: torch's default; on a "
-                   "loaded CPU 1 is often fastest, see scripts/bench_infer.py)")
-    p.add_argument("--speed", nargs="*", default=[], metavar="OPTION",
-                   help="CPU speed options for the networks (synthcap.predict.speed): channels_last_3d, mkldnn, "
-                   "jit_freeze, optimize_for_inference keep the outputs; lstm_int8 (int8 LSTM cells) and "
-                   "convnet_bf16 (bfloat16 convnet) change them slightly")
-    branch = p.add_mutually_exclusive_group()
-    branch.add_argument("--parallel", action="store_true", help="run the IMU branch (solve + IMU LSTM) and the vision "
-                        "LSTM's hidden-state terms in a worker thread beside the PVH and the convnet (same numbers)")
-    branch.add_argument("--vision-process", action="store_true", help="run the convnet and the vision LSTM in a second "
-                        "process, a frame behind the PVH, beside the IMU branch (same numbers; CPU; the fastest on 2+ "
-                        "cores, with --threads 1 in each process by default)")
-    p.add_argument("--imu-in-worker", action="store_true", help="with --vision-process: the IMU solve and the IMU "
-                   "LSTM run in the second process too (the faster split with the lossy --speed options, which make "
-                   "the networks cheap)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=run_infer)
-    return p
 
 
 def run_infer(args: argparse.Namespace) -> int:

@@ -132,43 +132,12 @@ def write_prior(takes: str | Path | Sequence[str | Path], path: str | Path, vari
     return path
 
 
-# ---------------------------------------------------------------------------- commands
-def add_solve_imu_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``solve-imu`` subcommand to ``subparsers`` (sets ``func``); returns its parser."""
-    p = subparsers.add_parser(
-        "solve-imu", help="solve the IMUs of a folder of takes into <take>.npz files (the solved-IMU stream)",
-        description="Per take, the IMU kinematic solve (paper 3.4) from the take's readings and T-pose "
-        "calibration: <take name>.npz with 'joints' (T, 21, 3) TC21 root-relative metres, the training "
-        "data of imu_input = 'solved' and the 'Solved IMU' row, and 'valid' / 'confidence' (T, 21): False / "
-        "below 1 where a sensor driving the joint had no usable sample. Files with the same settings are kept.")
-    p.add_argument("takes", type=Path, help="folder of take files (*.h5) or one take")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--prior", default="", help="PCA pose prior .npz (synthcap fit-prior); default: none")
-    p.add_argument("--method", default="full", choices=["full", "orientation"],
-                   help="full energy E_R+E_A+E_PP+E_PD (default) or orientation-only (Eq. 10-11)")
-    p.set_defaults(func=run_solve_imu)
-    return p
-
-
 def run_solve_imu(args: argparse.Namespace) -> int:
     """Run ``synthcap solve-imu`` with the parsed ``args``; returns the exit status 0."""
     config = TakeSolveConfig(method=args.method, prior=str(args.prior))
     paths = write_solved_dir(args.takes, args.out, config, progress=lambda n: print(f"solving {n}", flush=True))
     print(f"wrote {len(paths)} solved takes to {args.out}")
     return 0
-
-
-def add_fit_prior_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``fit-prior`` subcommand to ``subparsers`` (sets ``func``); returns its parser."""
-    p = subparsers.add_parser(
-        "fit-prior", help="fit the IMU solve's PCA pose prior on training takes",
-        description="PCA of the local joint rotations of the training takes' motions (Malleson et al. "
-        "2017), keeping the components that explain --variance; written as .npz for solve-imu --prior.")
-    p.add_argument("takes", type=Path, help="folder of training take files (*.h5)")
-    p.add_argument("--out", type=Path, required=True, help="prior file (.npz)")
-    p.add_argument("--variance", type=float, default=0.95, help="fraction of the pose variance kept (default 0.95)")
-    p.set_defaults(func=run_fit_prior)
-    return p
 
 
 def run_fit_prior(args: argparse.Namespace) -> int:
@@ -178,4 +147,4 @@ def run_fit_prior(args: argparse.Namespace) -> int:
     return 0
 
 
-__all__ = ["add_fit_prior_parser", "add_solve_imu_parser", "write_prior", "write_solved_dir"]
+__all__ = ["run_fit_prior", "run_solve_imu", "write_prior", "write_solved_dir"]

@@ -1,7 +1,6 @@
-"""``synthcap generate``'s command line: :func:`add_generate_parser` and :func:`run_generate`.
+"""``synthcap generate``'s job: :func:`run_generate` (its parser is :mod:`synthcap.cli.generate`).
 
-Kept apart from :mod:`synthcap.synth.generate` so that building the CLI parser imports no
-simulator, and so that the generator does not import the Ray sharding
+Kept apart from :mod:`synthcap.synth.generate` so that the generator does not import the Ray sharding
 (:mod:`synthcap.synth.shards`), which itself runs :func:`~synthcap.synth.generate.generate`.
 """
 
@@ -13,35 +12,6 @@ from pathlib import Path
 from synthcap.errors import SynthcapError
 
 MAX_WORKERS = 256
-
-
-def add_generate_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add ``synthcap generate [config.toml]`` to ``subparsers`` (``func``: :func:`run_generate`)
-    and return its parser."""
-    p = subparsers.add_parser(
-        "generate",
-        help="generate a synthetic dataset (one HDF5 file per take) from a TOML or YAML config",
-        description="Plan the takes of a config (motions x body shapes x rigs x noise presets), make "
-        "this shard's missing ones in parallel worker processes and write one HDF5 file per take plus "
-        "index.json. Reruns keep complete takes made from the same inputs (spec, asset contents, synthcap "
-        "version: one digest) and remake the others, saying which input changed. Without a config, the built-in default (procedural "
-        "walking) is used; training/generate_default.toml documents every key.",
-    )
-    p.add_argument("config", nargs="?", type=Path, default=None, help="generator config (TOML or YAML)")
-    p.add_argument("--out", type=Path, default=None, help="output folder (default: the config's output.dir)")
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: available cores)")
-    p.add_argument("--shard", default="0/1", help="i/N: make only takes with index %% N == i (cluster array jobs)")
-    p.add_argument("--strict", action="store_true", help="stop at the first take whose motion fails to import")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.add_argument("--contact-sheets", action="store_true", help="also write <take>.png contact sheets")
-    p.add_argument("--ray", nargs="?", const="local", default=None, metavar="auto|ADDRESS",
-                   help="spread the takes over Ray tasks (one shard each, --workers CPUs): a local Ray instance "
-                   "(--ray alone), the cluster this machine joined (auto) or one at ADDRESS; the output folder must "
-                   "be on a file system every node sees")
-    p.add_argument("--ray-shards", type=int, default=None, help="shards (Ray tasks) of --ray (default: the cluster's "
-                   "CPUs / --workers)")
-    p.set_defaults(func=run_generate)
-    return p
 
 
 def run_generate(args: argparse.Namespace) -> int:

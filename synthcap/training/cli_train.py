@@ -1,5 +1,5 @@
-"""``synthcap train <config.toml>``: run one training stage (:func:`add_train_parser` is wired
-into :mod:`synthcap.cli`). Multi-GPU / multi-process:
+"""``synthcap train <config.toml>``: run one training stage (:func:`run_train`; its parser
+is :mod:`synthcap.cli.train`). Multi-GPU / multi-process:
 ``torchrun --nproc_per_node N -m synthcap train <config.toml>``."""
 
 from __future__ import annotations
@@ -14,32 +14,6 @@ from synthcap.training.provenance import changes_since, stored_config, upstream_
 from synthcap.training.stages import run_stage, stage_inputs
 from synthcap.training.trainer import checkpoint_path
 
-
-
-def add_train_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``train`` subcommand (sets ``func``) to ``subparsers``; returns its parser."""
-    p = subparsers.add_parser(
-        "train",
-        help="train one stage of the fusion model from a stage config (TOML)",
-        description="Train one stage (pvh_net, lstm_vision, lstm_imu, fusion, finetune) as its TOML config "
-        "says (see training/small and training/paper). Resumes from <out_dir>/checkpoints/last.pt unless "
-        "--fresh; logs to <out_dir>/tb (TensorBoard); CUDA when present; DDP under torchrun.",
-    )
-    p.add_argument("config", help="stage config, TOML or YAML (relative paths inside are relative to the working directory, "
-                   "or to --root)")
-    p.add_argument("--root", default=None, help="folder the config's relative paths (data, out_dir, inputs) start from "
-                   "(default: the working directory)")
-    p.add_argument("--steps", type=int, default=None, help="override optim.steps (total optimiser steps)")
-    p.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint and start over")
-    p.add_argument("--skip-done", action="store_true",
-                   help="do nothing when <out_dir>/checkpoints/last.pt already has this config, was trained on the "
-                   "same upstream checkpoints and is at its final step")
-    p.add_argument("--fresh-if-changed", action="store_true",
-                   help="start over when the checkpoint was trained with another config or on other upstream "
-                   "checkpoints (default: refuse to resume it)")
-    p.add_argument("--device", default="auto", choices=["auto", "cpu", "cuda"], help="auto: CUDA when present")
-    p.set_defaults(func=run_train)
-    return p
 
 
 def run_train(args: argparse.Namespace) -> int:

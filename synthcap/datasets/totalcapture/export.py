@@ -66,6 +66,7 @@ from synthcap import rotations
 from synthcap.cameras import format_calibration
 from synthcap.data.hdf5_take import open_take, take_paths
 from synthcap.data.sample import Take
+from synthcap.datasets.totalcapture.layout import LAYOUTS
 from synthcap.errors import ConfigError, InputFormatError, SynthcapError
 from synthcap.imu.formats import SensorFile, write_calibration, write_sensors
 from synthcap.imu.readings import ImuCalibration
@@ -76,7 +77,6 @@ from synthcap.motion.totalcapture_gt import (
     ORI_FILE, POS_FILE, Q_CANONICAL_TO_VICON, motion_from_globals, write_totalcapture_gt,
 )
 
-LAYOUTS = ("distributed", "per_sequence")
 SEQUENCE_WORDS = {"walk": "walking", "walking": "walking", "random": "freestyle", "freestyle": "freestyle",
                   "rom": "rom", "acting": "acting"}  # fmt: skip
 MANIFEST = "synthcap_export.json"
@@ -472,26 +472,7 @@ def _write_manifest(out_root: Path, layout: str, exported: Sequence[ExportedSequ
     path.write_text(json.dumps({"sequences": entries}, indent=2) + "\n")
 
 
-def add_export_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add ``synthcap export-totalcapture <take or folder> <out> [--subject S1] [--layout distributed]``
-    to ``subparsers`` and return its parser."""
-    p = subparsers.add_parser(
-        "export-totalcapture",
-        help="write generated takes in TotalCapture's on-disk layout (videos, mattes, Vicon, IMU, calibration)",
-        description="Export one take file or a generated folder as a TotalCapture subject: calibration.cal, "
-        "per-camera RGB and matte mp4 videos, gt_skel_gbl_pos/ori.txt, Xsens .sensors and IMU calibration "
-        "files. Takes need RGB stored (store_rgb) and must share one camera rig.",
-    )
-    p.add_argument("source", type=Path, help="a take .h5 file or a generated folder")
-    p.add_argument("out", type=Path, help="output root (the TotalCapture dataset folder)")
-    p.add_argument("--subject", default="S1", help="subject id the takes are written as (S<n>)")
-    p.add_argument("--layout", default="distributed", choices=LAYOUTS, help="folder layout (see docs)")
-    p.add_argument("--overwrite", action="store_true", help="replace files of an earlier export")
-    p.set_defaults(func=_run_export)
-    return p
-
-
-def _run_export(args: argparse.Namespace) -> int:
+def run_export(args: argparse.Namespace) -> int:
     def report(e: ExportedSequence) -> None:
         print(f"exported    {e.take} -> {e.subject} {e.sequence} ({e.frames} frames)")
 

@@ -43,6 +43,8 @@ SENSORS = re.compile(rf"(?:s(\d+)_)?({SEQUENCE})_Xsens(_AuxFields)?\.sensors", r
 IMU_CALIB = re.compile(rf"(?:s(\d+)_)?({SEQUENCE})_calib_imu_(ref|bone)\.txt", re.IGNORECASE)
 GT_FILES = {"gt_skel_gbl_pos.txt": "gt_pos", "gt_skel_gbl_ori.txt": "gt_ori"}
 CALIBRATION = "calibration.cal"
+# The two folder layouts a root is read in and the exporter writes (:attr:`SequenceSources.layout`).
+LAYOUTS = ("distributed", "per_sequence")
 MATTE_DIRS = ("mattes", "matte")
 SINGLE_KINDS = ("gt_pos", "gt_ori", "sensors", "aux", "imu_ref", "imu_bone")
 KIND_WORDS = {
