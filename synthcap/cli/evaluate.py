@@ -72,6 +72,10 @@ def add_evaluate_parser(subparsers: argparse._SubParsersAction) -> argparse.Argu
                     "offset per sensor from a window of motion (--calibration-start, --calibration-frames)")
     tc.add_argument("--calibration-start", type=int, default=0, help="first frame of the estimate's window")
     tc.add_argument("--calibration-frames", type=int, default=600, help="frames of the estimate's window (600: 10 s)")
+    tc.add_argument("--pvh-resolution", type=int, default=None, help="voxels per axis of the imported PVH (default: "
+                    "the checkpoint's convnet's training grid; as import-totalcapture --pvh-resolution)")
+    tc.add_argument("--pvh-size", type=float, default=None, help="edge of the imported PVH's cube in metres (default: "
+                    "the convnet's; as import-totalcapture --pvh-size)")
     tc.add_argument("--device", default="cpu", help="torch device of the model")
     p.set_defaults(func=run)
     return p

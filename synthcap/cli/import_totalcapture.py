@@ -9,6 +9,7 @@ import dataclasses
 from pathlib import Path
 
 from synthcap.datasets.totalcapture.options import IMU_CALIBRATIONS, MATTE_SOURCES, TotalCaptureOptions
+from synthcap.vision.grid_keys import RESOLUTION_RANGE, SIZE_RANGE
 
 
 def _cameras(text: str) -> tuple[int, ...]:
@@ -84,6 +85,12 @@ def add_import_parser(subparsers: argparse._SubParsersAction) -> argparse.Argume
                    help="drop N frames at the start of a stream (video, vicon, imu) of a take; repeatable")
     p.add_argument("--width", type=int, default=d.width, help="output image width (0: native 1920); cameras scaled")
     p.add_argument("--no-pvh", dest="pvh", action="store_false", help="do not store the PVH of each frame")
+    p.add_argument("--pvh-resolution", type=int, default=d.pvh_resolution,
+                   help=f"voxels per axis of the PVH grid, {RESOLUTION_RANGE[0]} to {RESOLUTION_RANGE[1]} (default "
+                   f"{d.pvh_resolution}; as [output] pvh_resolution: a convnet needs its training takes' grid)")
+    p.add_argument("--pvh-size", type=float, default=d.pvh_size,
+                   help=f"edge of the PVH's cubic volume in metres, {SIZE_RANGE[0]:g} to {SIZE_RANGE[1]:g} (default "
+                   f"{d.pvh_size:g}; as [output] pvh_size)")
     p.add_argument("--rgb", action="store_true", help="also store the RGB frames")
     p.add_argument("--overwrite", action="store_true", help="rewrite files even when their options match")
     p.set_defaults(func=run)

@@ -35,13 +35,20 @@ def run_totalcapture(args: argparse.Namespace) -> int:
         root=str(args.root), checkpoint=str(args.checkpoint), cache=str(args.cache or ""), protocol=protocol,
         options=TotalCaptureOptions(matte=args.matte, detections=args.detections, pvh=not args.no_pvh,
                                     imu_calibration=args.imu_calibration, calibration_start=args.calibration_start,
-                                    calibration_frames=args.calibration_frames),
+                                    calibration_frames=args.calibration_frames, **_grid_options(args)),
+        grid_from_checkpoint=args.pvh_resolution is None and args.pvh_size is None,
         rows=_csv(args.rows), tri_cpm=not args.no_tri_cpm, triangulation=_triangulation(args), device=args.device,
         overlay_frames=args.overlay_frames, overlay_view=args.overlay_view)
     evaluate_totalcapture(config, args.out, log=lambda line: print(line, flush=True))
     print((args.out / "table.md").read_text())
     print(f"wrote {args.out}")
     return 0
+
+
+def _grid_options(args: argparse.Namespace) -> dict:
+    """The PVH grid keys given on the command line (``--pvh-resolution``, ``--pvh-size``)."""
+    given = {"pvh_resolution": args.pvh_resolution, "pvh_size": args.pvh_size}
+    return {k: v for k, v in given.items() if v is not None}
 
 
 def _triangulation(args: argparse.Namespace):
@@ -55,7 +62,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
         return run_totalcapture(args)
     if args.takes is None:
         raise ConfigError("evaluate: give the folder of take files (TAKES), or --dataset totalcapture --root ...")
-    tc_only = [f"--{k.replace('_', '-')}" for k in ("root", "checkpoint", "cache") if getattr(args, k) is not None]
+    tc_only = [f"--{k.replace('_', '-')}" for k in ("root", "checkpoint", "cache", "pvh_resolution", "pvh_size")
+               if getattr(args, k) is not None]
     if tc_only:
         raise ConfigError(f"evaluate: {', '.join(tc_only)} need --dataset totalcapture")
     names = [n for n, _ in args.predictions]

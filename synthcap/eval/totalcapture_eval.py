@@ -58,7 +58,10 @@ class TotalCaptureEvalConfig:
     of the model (the pipeline finds the upstream ones). cache: the import cache folder
     ("" = ``<out>/cache``). protocol: split (``test``), subjects, joint set, cameras, frame
     step. options: the reader's other options (matte source, detections, ...; its cameras and
-    frame step are the protocol's). rows: pipeline rows to evaluate (() = all it gives).
+    frame step are the protocol's). grid_from_checkpoint: import the PVH on the grid the
+    checkpoint's convnet was trained on (e.g. 16^3 for a net of 16^3 synthetic takes) instead
+    of ``options.pvh_resolution / pvh_size``, which the convnet then checks (a cached take of
+    another grid is rewritten, as for any other option). rows: pipeline rows to evaluate (() = all it gives).
     tri_cpm: evaluate Tri-CPM when the takes carry 2D detections (triangulation: its
     parameters). device: torch device.
     overlay_frames / overlay_view: as :class:`~synthcap.eval.evaluate.EvalConfig`.
@@ -69,6 +72,7 @@ class TotalCaptureEvalConfig:
     cache: str = ""
     protocol: Protocol = Protocol()
     options: TotalCaptureOptions = field(default_factory=TotalCaptureOptions)
+    grid_from_checkpoint: bool = True
     rows: tuple[str, ...] = ()
     tri_cpm: bool = True
     triangulation: TriangulationConfig = TriangulationConfig()
@@ -244,7 +248,8 @@ def evaluate_totalcapture(config: TotalCaptureEvalConfig, out: str | Path,
     protocol = config.protocol
     notes: list[str] = []  # what the table leaves out and why: notes.txt and the output
     pipeline, rows = load_pipeline(config.checkpoint, protocol.joint_set, config.rows, config.device)
-    takes = import_split(config.root, config.cache or out / "cache", protocol, config.options, notes.append)
+    options = on_the_convnet_grid(config.options, pipeline) if config.grid_from_checkpoint else config.options
+    takes = import_split(config.root, config.cache or out / "cache", protocol, options, notes.append)
     imu_only = imu_only_takes(takes)
     pipeline, rows = _rows_the_data_allow(pipeline, rows, imu_only, config, notes)
     predictions = predict_takes(pipeline, rows, takes, protocol.joint_set, out / "predictions", log)
@@ -272,6 +277,23 @@ def evaluate_totalcapture(config: TotalCaptureEvalConfig, out: str | Path,
     for line in notes:
         log(line)
     return evaluation
+
+
+def on_the_convnet_grid(options: TotalCaptureOptions, pipeline) -> TotalCaptureOptions:
+    """``options`` with the PVH grid the convnet of ``pipeline`` was trained on.
+
+    Args:
+        options: the import options.
+        pipeline: a :class:`~synthcap.predict.pipeline.PosePipeline`.
+
+    Returns:
+        ``options`` on the convnet's cubic grid; unchanged when the pipeline runs no convnet or
+        its grid is not a cube (which no config makes; the convnet's check then names both grids).
+    """
+    resolution, size = pipeline.grid["resolution"], pipeline.grid["size"]
+    if not pipeline.needs_volume or len(set(resolution)) != 1 or len(set(size)) != 1:
+        return options
+    return dataclasses.replace(options, pvh_resolution=int(resolution[0]), pvh_size=float(size[0]))
 
 
 def imu_only_takes(takes: list[Path]) -> list[str]:

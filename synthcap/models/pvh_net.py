@@ -100,5 +100,6 @@ def check_grid(trained: dict[str, list], data: dict[str, list] | None, path, wha
     """
     if data is not None and not same_grid(trained, data):
         raise InputFormatError(f"the convnet was trained on PVH volumes of {describe_grid(trained)}, {what} has "
-                               f"{describe_grid(data)}: train one on this grid, or generate the data with [output] "
-                               "pvh_resolution / pvh_size as for the convnet's training takes", path)
+                               f"{describe_grid(data)}: train one on this grid, or make the data on the convnet's ([output] "
+                               "pvh_resolution / pvh_size of generate, --pvh-resolution / --pvh-size of "
+                               "import-totalcapture)", path)

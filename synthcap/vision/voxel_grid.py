@@ -37,16 +37,10 @@ from typing import Literal
 import numpy as np
 
 from synthcap.errors import ConfigError
+# The grid's config keys (defaults, ranges) live apart, free of numpy, for the command-line parsers.
+from synthcap.vision.grid_keys import DEFAULT_RESOLUTION, DEFAULT_SIZE, RESOLUTION_RANGE, SIZE_RANGE
 
 Pooling = Literal["gaussian", "box"]
-# The paper's grid (Sec. 4.5.4): 30^3 voxels over a 2 x 2 x 2 m volume (67 mm voxels); a config key of the
-# generator ([output] pvh_resolution / pvh_size), the env and the pipeline (the convnet's training grid).
-DEFAULT_RESOLUTION = 30
-DEFAULT_SIZE = 2.0
-# What a config may name: 8 voxels is the smallest input of the convnet (Table 1's strides), 128^3 x 6 channels
-# is 25 MB a frame (the paper's Table 9 tries 16 to 48); the edge in metres: a child to a crowd.
-RESOLUTION_RANGE = (8, 128)
-SIZE_RANGE = (0.5, 10.0)
 # Each output voxel pools the sub-voxels of its 3 x 3 x 3 neighbourhood: offsets below 1.5 voxels.
 KERNEL_HALF_WIDTH = 1.5
 # Gaussian sigma (output voxels) whose full width at half maximum is one voxel.

@@ -33,6 +33,7 @@ def options_from_args(args: argparse.Namespace) -> TotalCaptureOptions:
         imu_calibration=args.imu_calibration, calibration_start=args.calibration_start,
         calibration_frames=args.calibration_frames, frame_step=args.frame_step, max_frames=args.max_frames,
         offsets=dict(args.offset), width=args.width, pvh=args.pvh, rgb=args.rgb,
+        pvh_resolution=args.pvh_resolution, pvh_size=args.pvh_size,
     )  # fmt: skip
 
 

@@ -12,6 +12,7 @@ from types import MappingProxyType
 from typing import Any, Mapping
 
 from synthcap.errors import ConfigError
+from synthcap.vision.grid_keys import DEFAULT_RESOLUTION, DEFAULT_SIZE
 
 MATTE_SOURCES = ("provided", "subtract")
 IMU_CALIBRATIONS = ("files", "estimate")
@@ -19,6 +20,8 @@ STREAMS = ("video", "vicon", "imu")
 # Bumped whenever the reader's output for the same files and options changes (cache key).
 # 2: joint orientations stored, IMU-only sequences, the shared-reference calibration estimate.
 READER_VERSION = 2
+# Cache-key entries left out at their defaults, so that takes cached before the key existed stay valid.
+_LEFT_OUT_AT_DEFAULT = {"pvh_resolution": DEFAULT_RESOLUTION, "pvh_size": DEFAULT_SIZE}
 
 
 @dataclass(frozen=True)
@@ -63,8 +66,13 @@ class TotalCaptureOptions:
             ``"<take>"`` (= its video). Default: all streams start together.
         width: output image width in pixels (0: native; otherwise images are resized,
             height in proportion, and the cameras scaled with them).
-        pvh: also store each frame's PVH (matte + semantic channels, default 30^3 grid of
-            2 m, centred from the mattes) so training and evaluation need not recompute it.
+        pvh: also store each frame's PVH (matte + semantic channels on the grid below,
+            centred from the mattes) so training and evaluation need not recompute it.
+        pvh_resolution, pvh_size: the PVH's grid, ``pvh_resolution`` voxels per axis of a cube
+            of ``pvh_size`` metres (default 30^3 over 2 m, the paper's): the keys and checks of
+            the generator's ``[output] pvh_resolution / pvh_size``. A convnet refuses volumes of
+            another grid than its training takes', so a net trained on 16^3 synthetic takes
+            needs real takes imported on 16^3.
         rgb: also store the RGB frames (large: off by default).
     """
 
@@ -88,6 +96,8 @@ class TotalCaptureOptions:
     width: int = 0
     pvh: bool = True
     rgb: bool = False
+    pvh_resolution: int = DEFAULT_RESOLUTION
+    pvh_size: float = DEFAULT_SIZE
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "cameras", tuple(int(c) for c in self.cameras))
@@ -102,8 +112,11 @@ class TotalCaptureOptions:
         if self.imu_calibration not in IMU_CALIBRATIONS:
             raise ConfigError(
                 f"TotalCaptureOptions.imu_calibration must be one of {IMU_CALIBRATIONS}, got {self.imu_calibration!r}")
-        # deferred: vision.semantic loads cv2 and mujoco, and the options are on the CLI parser path
+        # deferred: vision.semantic loads cv2 and mujoco, voxel_grid numpy; the options are on the CLI parser path
         from synthcap.vision.semantic import MODES, check_missing
+        from synthcap.vision.voxel_grid import config_grid
+
+        config_grid(self.pvh_resolution, self.pvh_size, "TotalCaptureOptions")  # as [output] pvh_resolution / pvh_size
 
         if self.semantic_mode not in MODES:
             raise ConfigError(f"TotalCaptureOptions.semantic_mode must be one of {MODES}, got {self.semantic_mode!r}")
@@ -161,9 +174,21 @@ class TotalCaptureOptions:
         d["reader_version"] = READER_VERSION
         return d
 
+    @property
+    def grid(self):
+        """The PVH's :class:`~synthcap.vision.voxel_grid.VoxelGrid` (:attr:`pvh_resolution`
+        voxels per axis over :attr:`pvh_size` metres)."""
+        from synthcap.vision.voxel_grid import VoxelGrid  # deferred: numpy; the options are on the CLI parser path
+
+        return VoxelGrid(self.pvh_resolution, self.pvh_size)
+
     def to_dict(self) -> dict[str, Any]:
-        """Every option as JSON-ready values (``cameras`` a list, ``offsets`` a dict)."""
+        """Every option as JSON-ready values (``cameras`` a list, ``offsets`` a dict), less
+        the grid keys at their defaults (the cache key of older files)."""
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         d["cameras"] = list(self.cameras)
         d["offsets"] = dict(self.offsets)
+        for key, default in _LEFT_OUT_AT_DEFAULT.items():
+            if d[key] == default:
+                del d[key]
         return d

@@ -277,7 +277,7 @@ class TotalCaptureTake:
         self._plates: list[np.ndarray] | None = None
         self._hull = None
         if options.pvh and not self.imu_only:
-            self._hull = FrameHull(self.cameras)  # the synthetic takes' per-frame PVH
+            self._hull = FrameHull(self.cameras, options.grid)  # the synthetic takes' per-frame PVH, on their grid keys
 
     # ------------------------------------------------------------------ setup
     @property
