@@ -99,10 +99,3 @@ def test_import_synthcap_leaves_gymnasium_out_and_registers_the_env_when_it_load
     assert done.stdout.split() == ["False", "False", "synthcap.envs.mocap_replay:MocapReplayEnv"]
     done = _python("import gymnasium, synthcap\nprint(gymnasium.spec('synthcap/MocapReplay-v0').max_episode_steps)\n")
     assert done.returncode == 0 and done.stdout.split() == ["6000"], done.stderr  # Gymnasium loaded first
-
-
-def test_the_solve_methods_the_parser_offers_are_the_solver_s():
-    from synthcap.cli.options import SOLVE_METHODS
-    from synthcap.solve.take_solve import METHODS
-
-    assert SOLVE_METHODS == METHODS

@@ -207,7 +207,7 @@ def test_infer_command_streams_takes_into_predictions(trained, tmp_path):
                               "--out", str(tmp_path / "one.npz"), "--rows", "PVH"])
     with pytest.raises(ConfigError, match="available"):
         args.func(args)
-    from synthcap.predict.cli_infer import SOLVE_METHODS
+    from synthcap.cli.options import SOLVE_METHODS
     from synthcap.solve.take_solve import METHODS
 
     assert SOLVE_METHODS == METHODS

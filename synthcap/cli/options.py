@@ -20,7 +20,7 @@ OPTION_RANGES: dict[str, tuple[float, float]] = {
     "seed": (0, 2**32 - 1),
 }
 # synthcap.solve.take_solve.METHODS, spelled out: the solve package imports torch
-# (tests/test_cli_light.py checks the two agree).
+# (tests/test_predict.py checks the two agree).
 SOLVE_METHODS = ("full", "orientation")
 
 
