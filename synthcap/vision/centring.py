@@ -103,19 +103,21 @@ class MatteCentring:
             images = (m[None] if m.dim() == 3 else m)[:, :, None].float()
         hull = self.hull(images, torch.tensor(self.config.capture_centre, dtype=torch.float64))
         origin = hull.centres[0].cpu().numpy().astype(np.float64)  # the grid centre used (snapped to its lattice)
-        results = [self._centre(o, origin) for o in hull.occupancy[:, 0].cpu().numpy().astype(np.float64)]
+        results = [self._centre(o, origin) for o in hull.occupancy[:, 0].cpu().numpy()]
         centres, found, sizes = (np.array(r) for r in zip(*results))
         return Centring(centres, found, sizes)
 
     def _centre(self, occupancy: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, bool, int]:
+        """The centre ``(3,)`` world metres, whether a blob was found and its voxel count, from
+        one frame's coarse ``occupancy (X, Y, Z)`` (float32 or float64) of the grid centred at ``origin``."""
         cfg = self.config
         foreground = occupancy > cfg.threshold
-        if not foreground.any():
+        box = _box(foreground)
+        if box is None:
             return np.array([*cfg.capture_centre[:2], cfg.z_height if cfg.z == "fixed" else cfg.capture_centre[2]]), False, 0
         # Label within the box of the foreground (the same blobs, in the same raster order).
-        box = tuple(slice(int(i.min()), int(i.max()) + 1) for i in np.nonzero(foreground))
         blobs, count = ndimage.label(foreground[box], structure=np.ones((3, 3, 3)))
-        occupancy = occupancy[box]
+        occupancy = occupancy[box].astype(np.float64)
         mass = ndimage.sum(occupancy, blobs, index=np.arange(1, count + 1))
         blob = blobs == int(np.argmax(mass)) + 1
         w = occupancy[blob]
@@ -126,6 +128,17 @@ class MatteCentring:
         elif cfg.z == "extent":
             centroid[2] = 0.5 * (points[:, 2].min() + points[:, 2].max())
         return centroid, True, int(blob.sum())
+
+
+def _box(mask: np.ndarray) -> tuple[slice, ...] | None:
+    """The bounding box of the True voxels of ``mask (X, Y, Z)`` as slices; None if there are none."""
+    box = []
+    for axis in range(mask.ndim):
+        hit = np.flatnonzero(mask.any(axis=tuple(a for a in range(mask.ndim) if a != axis)))
+        if not len(hit):
+            return None
+        box.append(slice(int(hit[0]), int(hit[-1]) + 1))
+    return tuple(box)
 
 
 def centres_from_roots(roots: np.ndarray, z: float | None = 1.0) -> np.ndarray:

@@ -158,12 +158,12 @@ class HullImages:
         group = self.groups[g]
         kind, inf_bits, one_bits = _BITS[group.dtype]
         bits = group.view(kind)
-        cells = _cell_max(bits)
-        top, low = cells.amax(dim=(2, 3)), bits.amin(dim=(2, 3))  # per plane
+        rows = bits.amax(dim=3)  # (V, C_g, H): one pass over the pixels, along whole rows
+        top, low = rows.amax(dim=2), bits.amin(dim=(2, 3))  # per plane
         if int(top.max()) < inf_bits and int(low.min()) >= 0:  # all finite and >= +0.0
-            return cells > 0, (top == one_bits) & (low == one_bits)
+            return _cell_max(bits, rows) > 0, (top == one_bits) & (low == one_bits)
         lo, hi = self._check(g)
-        return _cell_max(group) > 0, (lo == 1) & (hi == 1)
+        return _cell_max(group, group.amax(dim=3)) > 0, (lo == 1) & (hi == 1)
 
     def _check(self, g: int) -> tuple[torch.Tensor, torch.Tensor]:
         """Per plane ``(V, C_g)`` minimum and maximum of group ``g`` (InputFormatError if a value
@@ -179,15 +179,25 @@ class HullImages:
         return lo, hi
 
 
-def _cell_max(images: torch.Tensor) -> torch.Tensor:
+def _cell_max(images: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
     """Maxima over the ``PIXEL_CELL x PIXEL_CELL`` pixel cells of ``(V, C, H, W)`` images
-    (partial cells at the right and bottom edges): ``(V, C, hc, wc)``. Rows first: the
-    reduction over the cell's rows runs along whole image rows."""
+    (partial cells at the right and bottom edges), given their row maxima ``rows (V, C, H)``:
+    ``(V, C, hc, wc)``. A band of ``PIXEL_CELL`` rows whose row maxima are all at most 0 gives
+    its cells that maximum without reading its pixels again (most bands of the sparse semantic
+    channels); the others are reduced over their rows, then over their columns."""
     V, C, H, W = images.shape
     hc, wc = -(-H // PIXEL_CELL), -(-W // PIXEL_CELL)
-    full = H // PIXEL_CELL * PIXEL_CELL
-    rows = images[:, :, :full].reshape(V, C, full // PIXEL_CELL, PIXEL_CELL, W).amax(dim=3)
-    if full < H:
-        rows = torch.cat([rows, images[:, :, full:].amax(dim=2, keepdim=True)], dim=2)
-    rows = torch.nn.functional.pad(rows, (0, wc * PIXEL_CELL - W))  # zeros: never a maximum of them
-    return rows.reshape(V, C, hc, wc, PIXEL_CELL).amax(dim=4)
+    band_top = torch.nn.functional.pad(rows, (0, hc * PIXEL_CELL - H), value=-1).reshape(V, C, hc, PIXEL_CELL).amax(dim=3)
+    out = band_top[..., None].expand(V, C, hc, wc).clone()
+    busy = torch.nonzero(band_top.reshape(-1) > 0).flatten()  # bands (v, c, b), flat
+    flat = images.contiguous().view(V * C * H, W)
+    cells = out.view(V * C * hc, wc)
+    # Whole bands, then the partial last band of each plane (H % PIXEL_CELL rows).
+    for bands, height in ((busy[busy % hc < H // PIXEL_CELL], PIXEL_CELL), (busy[busy % hc == H // PIXEL_CELL], H % PIXEL_CELL)):
+        if height and len(bands):
+            # Windows of ``height`` rows starting at any row of ``flat`` (a view, no copy).
+            windows = flat.as_strided((V * C * H - height + 1, height * W), (W, 1))
+            cols = windows.index_select(0, bands // hc * H + bands % hc * PIXEL_CELL).view(-1, height, W).amax(dim=1)
+            cols = torch.nn.functional.pad(cols, (0, wc * PIXEL_CELL - W))  # zeros: no more than a busy cell's maximum
+            cells.index_copy_(0, bands, cols.view(len(bands), wc, PIXEL_CELL).amax(dim=2))
+    return out

@@ -60,6 +60,11 @@ from synthcap.vision.voxel_grid import VoxelGrid
 # Two-level culling: coarse cells of about COARSE_EDGE metres (a whole number of cells per
 # edge, at least 2) are tested first, then their cells.
 COARSE_EDGE = 0.4
+# A grid position seen before whose frame has at most this many cells (the centring's fixed
+# capture volume: 28 x 15 x 10) is culled in one level, all its cells at once, rows cached:
+# the same surviving cells (a cell alive in a channel lies in a coarse cell alive there) for
+# fewer steps.
+ONE_LEVEL_CELLS = 6000
 
 
 def snap_centres(grid: VoxelGrid, centres: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -314,7 +319,8 @@ class LatticeEngine:
         self.coarse = max(2, int(round(COARSE_EDGE / (cell * float(self.step.max())))))  # cells per coarse edge
         self.bands = [grid.pooling_band(k) for k in range(3)]
         self._tables: dict[tuple[torch.device, torch.dtype, int], LatticeTables] = {}
-        self._geometry: dict[tuple, tuple] = {}  # (device, dtype, first) -> candidate cells / coarse rows
+        self._geometry: dict[tuple, _CullRows] = {}  # (device, dtype, first) -> the frame's coarse rows
+        self._whole: dict[tuple, tuple] = {}  # (device, dtype, first) -> all the frame's cells and their rows
 
     def tables(self, device: torch.device, dtype: torch.dtype, factor: int = 1) -> LatticeTables:
         """The tables of cells of ``cell * factor`` lattice points on ``device`` in ``dtype``, built
@@ -392,50 +398,64 @@ class LatticeEngine:
             flat = box.flat(corners - box.lo)[:, None] + box.flat(t.local)  # (K, n) the cells' points in the box
             for k, c in enumerate(channels):
                 which = torch.nonzero(alive[:, c]).flatten()
-                split = int(torch.searchsorted(which, n_full))
-                for part, whole in ((which[:split], True), (which[split:], False)):
-                    if len(part):
-                        values = self._channel(images.plane(c), data, prow[part], ones[c], whole, plan, c)
-                        box.scatter(k, flat[part].flatten(), values)
+                if len(which):
+                    split = int(torch.searchsorted(which, n_full))  # its cells seen whole come first
+                    values = self._channel(images.plane(c), data, prow[which], split, ones[c], plan, c)
+                    box.scatter(k, flat.index_select(0, which).flatten(), values)
             box.pool_into(occupancy[channels.start : channels.stop])
         return occupancy, snapped[0], int(alive.sum()) / total
 
-    def _channel(self, plane: torch.Tensor, data: dict[str, torch.Tensor], prow: torch.Tensor,
-                 ones: list[bool], full: bool, plan: list | None = None, channel: int = 0) -> torch.Tensor:
+    def _channel(self, plane: torch.Tensor, data: dict[str, torch.Tensor], prow: torch.Tensor, split: int,
+                 ones: list[bool], plan: list | None = None, channel: int = 0) -> torch.Tensor:
         """Eq. 4-7 in one channel (``plane (V, 1, H, W)``) at the points of point-table rows
-        ``prow (K,)``: ``(K n,)`` values. ``ones``: per view, its plane is 1 everywhere; with
+        ``prow (K,)``: ``(K n,)`` values; every view sees every point of the first ``split`` cells
+        (no outside rule to apply there). ``ones``: per view, its plane is 1 everywhere; with
         ``"ignore"`` such a view's factor is 1 (up to the rounding of ``grid_sample``'s
-        weights, ~1e-7) wherever it sees the point or not, so it is not sampled. ``full``:
-        every view sees every point of these cells (no outside rule to apply)."""
+        weights, ~1e-7) wherever it sees the point or not, so it is not sampled. One
+        ``grid_sample`` per run of views sampled."""
+        n = data["coords"].shape[2]
+        rest, start = prow[split:], split * n  # the cells with the outside rule and their first value
         skip = ones if self.mode == "ignore" else [False] * len(ones)
         product = None
-        for a, b in _runs(skip):  # one grid_sample per run of views sampled
+        for a, b in _runs(skip):
             coords = data["coords"][a:b].index_select(1, prow)  # (b - a, K, n, 2)
             values = F.grid_sample(plane[a:b], coords.reshape(b - a, 1, -1, 2), "bilinear", "border", align_corners=False)
             values = values.reshape(b - a, -1)
             if plan is not None:
                 plan.append((channel, a, coords.reshape(b - a, -1, 2)))
-            if not full:  # a view that does not see a point abstains (factor 1, "ignore") or empties it (0)
-                seen = data["seen"][a:b].index_select(1, prow).reshape(b - a, -1)
-                values = torch.where(seen, values, 1.0 if self.mode == "ignore" else 0.0)
+            if len(rest):  # a view that does not see a point abstains (factor 1, "ignore") or empties it (0)
+                seen = data["seen"][a:b].index_select(1, rest).reshape(b - a, -1)
+                values[:, start:] = torch.where(seen, values[:, start:], 1.0 if self.mode == "ignore" else 0.0)
             part = values.prod(0)
             product = part if product is None else product * part
-        if self.mode == "empty" or full:
-            return product if product is not None else plane.new_ones(len(prow) * data["coords"].shape[2])
-        counted = data["counted"].index_select(0, prow).reshape(-1)
-        return counted if product is None else product * counted
+        if product is None:
+            product = plane.new_ones(len(prow) * n)
+        if self.mode == "ignore" and len(rest):  # too few views see the point: 0
+            product[start:] *= data["counted"].index_select(0, rest).reshape(-1)
+        return product
 
     def _candidates(self, t: LatticeTables, dtype: torch.dtype, first: tuple[int, ...], lo: list[int], hi: list[int],
                     integral: torch.Tensor) -> tuple[torch.Tensor, "_CullRows | None"]:
         """Cells ``(M, 3)`` of the frame's cells ``lo..hi`` that lie in coarse cells some
         channel keeps, and their culling data. The frame's coarse rows do not depend on the
         images: cached per grid position (a grid that does not move, like the centring's,
-        reuses them every frame)."""
+        reuses them every frame); at a position seen before with at most
+        :data:`ONE_LEVEL_CELLS` cells, all the frame's cells are candidates (one level)."""
+        key = (t.device, dtype, first)
+        if key in self._whole:
+            return self._whole[key]
+        shape = [b - a + 1 for a, b in zip(lo, hi)]
+        if key in self._geometry and int(np.prod(shape)) <= ONE_LEVEL_CELLS:
+            lo_t, hi_t = torch.tensor(lo, device=t.device), torch.tensor(hi, device=t.device)
+            cells = lo_t + torch.stack(torch.unravel_index(torch.arange(int(np.prod(shape)), device=t.device), shape), -1)
+            if len(self._whole) >= 8:
+                self._whole.clear()
+            self._whole[key] = cells, _CullRows(t, t.cull_rows(lo_t, hi_t).reshape(-1))
+            return self._whole[key]
         coarse = self.tables(t.device, dtype, self.coarse)
         # Coarse cells: every frame looks at the same number per axis (enough for any alignment).
         count = tuple((f - 1) // coarse.cell + 2 for f in self.grid.fine_shape)
         parents = [f // coarse.cell for f in first]
-        key = (t.device, dtype, first)
         if key not in self._geometry:
             if len(self._geometry) >= 8:
                 self._geometry.clear()
