@@ -143,14 +143,13 @@ class HullImages:
         (a box of cells is empty in channel c iff its four corners sum to 0); float32, whose
         integers are exact up to 2^24 cells, for ``embedding_bag``'s weighted sums."""
         if self._integral is None:
-            occupied = self.occupied().to(torch.float32)
-            hc, wc = occupied.shape[2:]
-            # Sums over the cells above and left of each corner: two products with 0/1
-            # triangles (exact: integers below 2^24), far cheaper than cumsum here.
-            rows = torch.ones(hc + 1, hc, device=occupied.device).tril(-1)
-            cols = torch.ones(wc + 1, wc, device=occupied.device).tril(-1)
-            counts = rows @ occupied @ cols.T
-            self._integral = counts.permute(0, 2, 3, 1).contiguous()
+            occupied = self.occupied().permute(0, 2, 3, 1)  # (V, hc, wc, C)
+            V, hc, wc, C = occupied.shape
+            # Sums over the cells above and left of each corner, in int32 along the channel-last
+            # layout (exact in float32: integers below 2^24).
+            integral = torch.zeros((V, hc + 1, wc + 1, C), dtype=torch.float32, device=occupied.device)
+            integral[:, 1:, 1:] = occupied.to(torch.int32).cumsum(1).cumsum(2)
+            self._integral = integral
         return self._integral
 
     def _cells(self, g: int) -> tuple[torch.Tensor, torch.Tensor]:

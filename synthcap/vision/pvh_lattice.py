@@ -448,9 +448,11 @@ class LatticeEngine:
         if key in self._geometry and int(np.prod(shape)) <= ONE_LEVEL_CELLS:
             lo_t, hi_t = torch.tensor(lo, device=t.device), torch.tensor(hi, device=t.device)
             cells = lo_t + torch.stack(torch.unravel_index(torch.arange(int(np.prod(shape)), device=t.device), shape), -1)
+            rows = t.cull_rows(lo_t, hi_t).reshape(-1)
+            keep = torch.nonzero(~self._never_kept(_CullRows(t, rows))).flatten()
             if len(self._whole) >= 8:
                 self._whole.clear()
-            self._whole[key] = cells, _CullRows(t, t.cull_rows(lo_t, hi_t).reshape(-1))
+            self._whole[key] = cells[keep], (_CullRows(t, rows[keep]) if len(keep) else None)
             return self._whole[key]
         coarse = self.tables(t.device, dtype, self.coarse)
         # Coarse cells: every frame looks at the same number per axis (enough for any alignment).
@@ -468,6 +470,13 @@ class LatticeEngine:
         cells = children[inside]
         return cells, (_CullRows(t, t.rows_at(cells)) if len(cells) else None)
 
+    def _never_kept(self, culling: "_CullRows") -> torch.Tensor:
+        """``(M,)`` True where the cells are culled whatever the images: fewer than ``min_views``
+        views see any of their points (``"ignore"``), or some view sees none (``"empty"``)."""
+        if self.mode == "ignore":
+            return culling.too_few
+        return (culling.any_seen == 0).any(1)
+
     def _culled(self, culling: "_CullRows", integral: torch.Tensor) -> torch.Tensor:
         """``(M, C)`` True where the cells are provably 0 in the channel (module docstring,
         step 1); ``integral (V, hc + 1, wc + 1, C)``."""
@@ -475,7 +484,8 @@ class LatticeEngine:
         C = integral.shape[-1]
         # The occupied pixel cells in each box, as the signed sum of its four corners.
         if C == 1:
-            count = torch.mv(integral.reshape(-1).take(corners), self._signs(1, integral)[0])[:, None]
+            sums = integral.reshape(-1).index_select(0, corners.reshape(-1)).reshape(corners.shape)
+            count = torch.mv(sums, self._signs(1, integral)[0])[:, None]
         else:
             count = F.embedding_bag(corners, integral.reshape(-1, C), mode="sum",
                                     per_sample_weights=self._signs(len(corners), integral))
