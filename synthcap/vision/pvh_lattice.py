@@ -390,6 +390,9 @@ class LatticeEngine:
         corners = cells * self.cell - torch.tensor(first, device=device)  # (K, 3) fine index of each cell's first point
         occupancy = empty()
         ones = images.ones().T.tolist()  # per channel and view
+        # Per channel: its cells (in order: those seen whole first) and how many are seen whole.
+        counts, splits = alive.sum(0).tolist(), alive[:n_full].sum(0).tolist()
+        members = torch.nonzero(alive.T)[:, 1].split(counts)
         for channels in images.group_channels():  # one box per channel group (channels of one producer)
             some = torch.nonzero(alive[:, channels.start : channels.stop].any(1)).flatten()
             box = _Box(self.grid, self.bands, corners[some], self.cell, len(channels), dtype, device) if len(some) else None
@@ -397,13 +400,11 @@ class LatticeEngine:
                 continue
             flat = box.flat(corners - box.lo)[:, None] + box.flat(t.local)  # (K, n) the cells' points in the box
             for k, c in enumerate(channels):
-                which = torch.nonzero(alive[:, c]).flatten()
-                if len(which):
-                    split = int(torch.searchsorted(which, n_full))  # its cells seen whole come first
-                    values = self._channel(images.plane(c), data, prow[which], split, ones[c], plan, c)
-                    box.scatter(k, flat.index_select(0, which).flatten(), values)
+                if counts[c]:
+                    values = self._channel(images.plane(c), data, prow[members[c]], splits[c], ones[c], plan, c)
+                    box.scatter(k, flat.index_select(0, members[c]).flatten(), values)
             box.pool_into(occupancy[channels.start : channels.stop])
-        return occupancy, snapped[0], int(alive.sum()) / total
+        return occupancy, snapped[0], sum(counts) / total
 
     def _channel(self, plane: torch.Tensor, data: dict[str, torch.Tensor], prow: torch.Tensor, split: int,
                  ones: list[bool], plan: list | None = None, channel: int = 0) -> torch.Tensor:
