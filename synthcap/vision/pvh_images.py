@@ -29,6 +29,9 @@ from synthcap.errors import InputFormatError
 
 # Pixels per side of the cells whose occupancy the culling tests read.
 PIXEL_CELL = 8
+# Images with at most this share of bands of PIXEL_CELL rows holding a non-zero pixel are
+# summarised in one pass over the pixels (the sparse semantic channels), others in two.
+SPARSE_BANDS = 0.25
 # The integer type of a float's bit pattern and the pattern of +inf: for finite values >= +0.0
 # the patterns are the non-negative integers below it, ordered as the values.
 # (The patterns of 1.0 find the planes that are 1 everywhere.)
@@ -153,14 +156,16 @@ class HullImages:
         return self._integral
 
     def _cells(self, g: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """Checked cell occupancy ``(V, C_g, hc, wc)`` of group ``g`` and its planes of ones ``(V, C_g)``."""
+        """Checked cell occupancy ``(V, C_g, hc, wc)`` of group ``g`` and its planes of ones
+        ``(V, C_g)``; by :func:`_sparse_cells` where few bands of ``PIXEL_CELL`` rows hold a
+        non-zero pixel (one row of each band looked at first), else by :func:`_dense_cells`."""
         group = self.groups[g]
         kind, inf_bits, one_bits = _BITS[group.dtype]
         bits = group.view(kind)
-        rows = bits.amax(dim=3)  # (V, C_g, H): one pass over the pixels, along whole rows
-        top, low = rows.amax(dim=2), bits.amin(dim=(2, 3))  # per plane
-        if int(top.max()) < inf_bits and int(low.min()) >= 0:  # all finite and >= +0.0
-            return _cell_max(bits, rows) > 0, (top == one_bits) & (low == one_bits)
+        sparse = float((bits[:, :, ::PIXEL_CELL].amax(dim=3) != 0).float().mean()) <= SPARSE_BANDS
+        checked = (_sparse_cells if sparse else _dense_cells)(bits, inf_bits, one_bits)
+        if checked is not None:
+            return checked
         lo, hi = self._check(g)
         return _cell_max(group, group.amax(dim=3)) > 0, (lo == 1) & (hi == 1)
 
@@ -176,6 +181,70 @@ class HullImages:
             raise InputFormatError(f"PVH images: expected finite non-negative values (probabilities), got min "
                                    f"{float(lo[:, k].min())}, max {float(hi[:, k].max())} in channel {channel}")
         return lo, hi
+
+
+def _dense_cells(bits: torch.Tensor, inf_bits: int, one_bits: int) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """Cell occupancy ``(V, C, hc, wc)`` and planes of ones ``(V, C)`` of the pixels' bit patterns
+    ``bits (V, C, H, W)``, or None if a pixel is negative, infinite or NaN: the cells' maxima
+    (rows first: the reduction over a cell's rows runs along whole image rows), then the
+    planes' minima (two passes)."""
+    V, C, H, W = bits.shape
+    hc, full = -(-H // PIXEL_CELL), H // PIXEL_CELL * PIXEL_CELL
+    rows = bits[:, :, :full].reshape(V, C, full // PIXEL_CELL, PIXEL_CELL, W).amax(dim=3)
+    if full < H:
+        rows = torch.cat([rows, bits[:, :, full:].amax(dim=2, keepdim=True)], dim=2)
+    cells = _column_max(rows.reshape(V * C * hc, W)).reshape(V, C, hc, -1)
+    top, low = cells.amax(dim=(2, 3)), bits.amin(dim=(2, 3))
+    if int(top.max()) >= inf_bits or int(low.min()) < 0:
+        return None
+    return cells > 0, (top == one_bits) & (low == one_bits)
+
+
+def _sparse_cells(bits: torch.Tensor, inf_bits: int, one_bits: int) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """:func:`_dense_cells` in one pass over the pixels, for sparse images: the rows' maxima
+    as unsigned integers check the values, and only the bands of ``PIXEL_CELL`` rows holding
+    a non-zero pixel are read again (:func:`_cell_max`)."""
+    rows = _unsigned_row_maxima(bits)  # (V, C, H)
+    top = rows.amax(dim=2)  # per plane
+    if int(top.max()) >= inf_bits:
+        return None
+    return _cell_max(bits, rows) > 0, _planes_of_ones(bits, top == one_bits, one_bits)
+
+
+def _column_max(rows: torch.Tensor) -> torch.Tensor:
+    """``(N, W)`` rows -> ``(N, wc)`` maxima over ``PIXEL_CELL`` columns (a partial last cell
+    padded with zeros: no more than the maximum of a cell of checked patterns)."""
+    N, W = rows.shape
+    wc = -(-W // PIXEL_CELL)
+    return torch.nn.functional.pad(rows, (0, wc * PIXEL_CELL - W)).view(N, wc, PIXEL_CELL).amax(dim=2)
+
+
+def _unsigned_row_maxima(bits: torch.Tensor) -> torch.Tensor:
+    """Row maxima ``(V, C, H)`` int64 of the bit patterns ``bits (V, C, H, W)`` (the int32 /
+    int64 view of float32 / float64 pixels) read as unsigned integers: where every pixel of
+    the row is finite and >= +0.0, the pattern of its largest value; a row holding +inf or NaN
+    gets at least the pattern of +inf, one holding a negative number (sign bit set) more. One
+    pass checks the values and finds the occupied rows (numpy on the CPU, which reduces
+    unsigned integers; elsewhere a maximum and a minimum)."""
+    if bits.device.type == "cpu":
+        unsigned = bits.numpy().view(np.uint32 if bits.dtype == torch.int32 else np.uint64)
+        return torch.from_numpy(unsigned.max(axis=3).astype(np.int64))
+    return torch.where(bits.amin(dim=3) < 0, torch.iinfo(torch.int64).max, bits.amax(dim=3).long())
+
+
+# Every SAMPLE_STEP-th row and column of a plane whose maximum is 1 is looked at first: a plane
+# of mattes or peaked beliefs has a pixel below 1 there, one that abstains has none.
+SAMPLE_STEP = 32
+
+
+def _planes_of_ones(bits: torch.Tensor, maximum_one: torch.Tensor, one_bits: int) -> torch.Tensor:
+    """``(V, C)`` bool: the planes of checked pixels ``bits (V, C, H, W)`` (bit patterns) that are
+    1 everywhere, given ``maximum_one (V, C)``: those whose largest pixel is 1 (the others are
+    not); a plane passing the sparse sample is read whole."""
+    ones = maximum_one & (bits[:, :, ::SAMPLE_STEP, ::SAMPLE_STEP] == one_bits).flatten(2).all(2)
+    for v, c in torch.nonzero(ones).tolist():
+        ones[v, c] = bool(bits[v, c].amin() == one_bits)
+    return ones
 
 
 def _cell_max(images: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
@@ -197,6 +266,5 @@ def _cell_max(images: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
             # Windows of ``height`` rows starting at any row of ``flat`` (a view, no copy).
             windows = flat.as_strided((V * C * H - height + 1, height * W), (W, 1))
             cols = windows.index_select(0, bands // hc * H + bands % hc * PIXEL_CELL).view(-1, height, W).amax(dim=1)
-            cols = torch.nn.functional.pad(cols, (0, wc * PIXEL_CELL - W))  # zeros: no more than a busy cell's maximum
-            cells.index_copy_(0, bands, cols.view(len(bands), wc, PIXEL_CELL).amax(dim=2))
+            cells.index_copy_(0, bands, _column_max(cols).to(cells.dtype))
     return out
