@@ -46,6 +46,7 @@ Images must be non-negative (probabilities), as for the direct engine.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 from collections import OrderedDict
 
@@ -79,11 +80,11 @@ def snap_centres(grid: VoxelGrid, centres: torch.Tensor) -> tuple[torch.Tensor, 
         ``(snapped, first)``: ``(B, 3)`` metres in ``centres``' dtype, and ``(B, 3)`` int64 lattice
         index of each grid's first fine sample (fine sample ``j`` is lattice point ``first + j``).
     """
-    step = torch.as_tensor(grid.voxel_size / grid.supersample, dtype=torch.float64, device=centres.device)
-    half = torch.as_tensor(np.asarray(grid.size) / 2, dtype=torch.float64, device=centres.device)
-    m = torch.round((centres.double() - half) / step + 0.5)
-    snapped = (m - 0.5) * step + half
-    return snapped.to(centres.dtype), m.long() - grid.supersample
+    step = np.asarray(grid.voxel_size / grid.supersample, dtype=np.float64)
+    half = np.asarray(grid.size, dtype=np.float64) / 2
+    m = np.round((centres.detach().double().cpu().numpy() - half) / step + 0.5)  # a few numbers: on the host
+    snapped = torch.as_tensor((m - 0.5) * step + half, dtype=centres.dtype, device=centres.device)
+    return snapped, torch.as_tensor(m.astype(np.int64) - grid.supersample, device=centres.device)
 
 
 class _Growing:
@@ -448,7 +449,7 @@ class LatticeEngine:
         shape = [b - a + 1 for a, b in zip(lo, hi)]
         if key in self._geometry and int(np.prod(shape)) <= ONE_LEVEL_CELLS:
             lo_t, hi_t = torch.tensor(lo, device=t.device), torch.tensor(hi, device=t.device)
-            cells = lo_t + torch.stack(torch.unravel_index(torch.arange(int(np.prod(shape)), device=t.device), shape), -1)
+            cells = lo_t + _box_offsets(tuple(shape), t.device)
             rows = t.cull_rows(lo_t, hi_t).reshape(-1)
             keep = torch.nonzero(~self._never_kept(_CullRows(t, rows))).flatten()
             if len(self._whole) >= 8:
@@ -465,7 +466,7 @@ class LatticeEngine:
             lo_c, hi_c = (torch.tensor(x, device=t.device) for x in (parents, [a + n - 1 for a, n in zip(parents, count)]))
             self._geometry[key] = _CullRows(coarse, coarse.cull_rows(lo_c, hi_c).reshape(-1))
         at = torch.nonzero(~self._culled(self._geometry[key], integral).all(1)).flatten()
-        kept = torch.tensor(parents, device=t.device) + torch.stack(torch.unravel_index(at, count), -1)
+        kept = torch.tensor(parents, device=t.device) + _box_offsets(count, t.device).index_select(0, at)
         children = (kept[:, None] * self.coarse + _cube(self.coarse, t.device)).reshape(-1, 3)
         inside = ((children >= torch.tensor(lo, device=t.device)) & (children <= torch.tensor(hi, device=t.device))).all(1)
         cells = children[inside]
@@ -581,6 +582,13 @@ def _unique_first(values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def _cube(edge: int, device: torch.device) -> torch.Tensor:
-    """``(edge^3, 3)`` integer offsets of a cube, C order."""
-    axis = torch.arange(edge, device=device)
-    return torch.stack(torch.meshgrid(axis, axis, axis, indexing="ij"), -1).reshape(-1, 3)
+    """``(edge^3, 3)`` integer offsets of a cube, C order (cached: not to be written to)."""
+    return _box_offsets((edge,) * 3, device)
+
+
+@functools.lru_cache(maxsize=64)
+def _box_offsets(shape: tuple[int, ...], device: torch.device) -> torch.Tensor:
+    """``(prod(shape), 3)`` int64 offsets of the points of a box of ``shape``, C order (row ``i``:
+    the unravelled index ``i``); cached: not to be written to."""
+    axes = [torch.arange(n, device=device) for n in shape]
+    return torch.stack(torch.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(shape))
