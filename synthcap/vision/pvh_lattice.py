@@ -143,9 +143,12 @@ class LatticeTables:
         # Per cell and view: the corners of its box in the integral images, and whether the
         # view fails to see all / any of its points (0 / 1 as float: added to / multiplied by
         # the box counts); per cell: whether fewer than min_views views see any point.
-        self.cull = _Growing({"corners": ((V, 4), torch.int64, 0), "bounds": ((V, 4), torch.int64, 0),
-                              "not_all": ((V,), torch.float32, 0),
-                              "any_seen": ((V,), torch.float32, 0), "too_few": ((), torch.bool, 0)}, device)
+        # A coarse level also keeps its fine cells' rows ("children", C order).
+        shapes = {"corners": ((V, 4), torch.int64, 0), "bounds": ((V, 4), torch.int64, 0), "not_all": ((V,), torch.float32, 0),
+                  "any_seen": ((V,), torch.float32, 0), "too_few": ((), torch.bool, 0)}
+        if fine is not None:
+            shapes["children"] = (((self.cell // fine.cell) ** 3,), torch.int64, 0)
+        self.cull = _Growing(shapes, device)
         self.points = _Growing({"coords": ((V, n, 2), dtype, 1), "seen": ((V, n), torch.bool, 1),
                                 "counted": ((n,), dtype, 0), "full": ((), torch.bool, 0)}, device)
         self.origin = torch.zeros(3, dtype=torch.int64, device=device)
@@ -193,18 +196,20 @@ class LatticeTables:
         bounds = torch.cat([bounds[..., :2].amin(1), bounds[..., 2:].amax(1)], -1)
         not_all = data["not_all"].index_select(0, rows).reshape(len(cells), -1, self.V).amax(1) > 0
         any_seen = data["any_seen"].index_select(0, rows).reshape(len(cells), -1, self.V).amax(1) > 0
-        return self._append(bounds, not_all, any_seen)
+        return self._append(bounds, not_all, any_seen, {"children": rows.reshape(len(cells), -1)})
 
-    def _append(self, bounds: torch.Tensor, not_all: torch.Tensor, any_seen: torch.Tensor) -> torch.Tensor:
+    def _append(self, bounds: torch.Tensor, not_all: torch.Tensor, any_seen: torch.Tensor,
+                extra: dict[str, torch.Tensor] | None = None) -> torch.Tensor:
         """Rows for cells with pixel-cell boxes ``bounds (N, V, 4)`` (u0, v0, u1, v1) and
-        ``not_all`` / ``any_seen (N, V)`` bool; returns their row ids."""
+        ``not_all`` / ``any_seen (N, V)`` bool (and the ``extra`` columns of a coarse level);
+        returns their row ids."""
         u0, v0, u1, v1 = bounds.unbind(-1)
         # Corners of the box in the views' integral images (HullImages.integral), signs + + - -.
         view = torch.arange(self.V, device=self.device) * ((self.hc + 1) * (self.wc + 1))
         at = lambda v, u: view + v * (self.wc + 1) + u  # noqa: E731
         corners = torch.stack([at(v1, u1), at(v0, u0), at(v0, u1), at(v1, u0)], -1)  # (N, V, 4)
         return self.cull.append({"corners": corners, "bounds": bounds, "not_all": not_all.float(),
-                                 "any_seen": any_seen.float(), "too_few": any_seen.sum(1) < self.min_views})
+                                 "any_seen": any_seen.float(), "too_few": any_seen.sum(1) < self.min_views, **(extra or {})})
 
     def _add_points(self, rows: torch.Tensor, cells: torch.Tensor) -> None:
         pixels, seen = self._pixels(cells)
@@ -379,14 +384,15 @@ class LatticeEngine:
             return empty(), snapped[0], 0.0
         alive = ~self._culled(culling, integral)  # (M, C)
         keep = torch.nonzero(alive.any(1)).flatten()
-        cells, rows, alive = cells[keep], culling.rows[keep], alive[keep]
+        cells, rows, alive = (x.index_select(0, keep) for x in (cells, culling.rows, alive))
         if len(cells) == 0:
             return empty(), snapped[0], 0.0
         prow = t.point_rows(rows, cells)
         # Cells every view sees whole first: their samples need no outside rule.
         full = t.points.data["full"].index_select(0, prow)
         order = torch.argsort(~full, stable=True)
-        cells, prow, alive, n_full = cells[order], prow[order], alive[order], int(full.sum())
+        cells, prow, alive = (x.index_select(0, order) for x in (cells, prow, alive))
+        n_full = int(full.sum())
         data = t.points.data  # after point_rows, which may grow the tables
         corners = cells * self.cell - torch.tensor(first, device=device)  # (K, 3) fine index of each cell's first point
         occupancy = empty()
@@ -396,13 +402,13 @@ class LatticeEngine:
         members = torch.nonzero(alive.T)[:, 1].split(counts)
         for channels in images.group_channels():  # one box per channel group (channels of one producer)
             some = torch.nonzero(alive[:, channels.start : channels.stop].any(1)).flatten()
-            box = _Box(self.grid, self.bands, corners[some], self.cell, len(channels), dtype, device) if len(some) else None
+            box = _Box(self.grid, self.bands, corners.index_select(0, some), self.cell, len(channels), dtype, device) if len(some) else None
             if box is None or box.empty:
                 continue
             flat = box.flat(corners - box.lo)[:, None] + box.flat(t.local)  # (K, n) the cells' points in the box
             for k, c in enumerate(channels):
                 if counts[c]:
-                    values = self._channel(images.plane(c), data, prow[members[c]], splits[c], ones[c], plan, c)
+                    values = self._channel(images.plane(c), data, prow.index_select(0, members[c]), splits[c], ones[c], plan, c)
                     box.scatter(k, flat.index_select(0, members[c]).flatten(), values)
             box.pool_into(occupancy[channels.start : channels.stop])
         return occupancy, snapped[0], sum(counts) / total
@@ -465,12 +471,15 @@ class LatticeEngine:
                 self._geometry.clear()
             lo_c, hi_c = (torch.tensor(x, device=t.device) for x in (parents, [a + n - 1 for a, n in zip(parents, count)]))
             self._geometry[key] = _CullRows(coarse, coarse.cull_rows(lo_c, hi_c).reshape(-1))
-        at = torch.nonzero(~self._culled(self._geometry[key], integral).all(1)).flatten()
+        geometry = self._geometry[key]
+        at = torch.nonzero(~self._culled(geometry, integral).all(1)).flatten()
         kept = torch.tensor(parents, device=t.device) + _box_offsets(count, t.device).index_select(0, at)
         children = (kept[:, None] * self.coarse + _cube(self.coarse, t.device)).reshape(-1, 3)
+        rows = coarse.cull.data["children"].index_select(0, geometry.rows.index_select(0, at)).reshape(-1)
         inside = ((children >= torch.tensor(lo, device=t.device)) & (children <= torch.tensor(hi, device=t.device))).all(1)
-        cells = children[inside]
-        return cells, (_CullRows(t, t.rows_at(cells)) if len(cells) else None)
+        inside = torch.nonzero(inside).flatten()
+        cells = children.index_select(0, inside)
+        return cells, (_CullRows(t, rows.index_select(0, inside)) if len(cells) else None)
 
     def _never_kept(self, culling: "_CullRows") -> torch.Tensor:
         """``(M,)`` True where the cells are culled whatever the images: fewer than ``min_views``
