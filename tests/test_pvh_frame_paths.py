@@ -1,0 +1,119 @@
+"""The per-frame PVH's fast paths on rendered takes (8 views 480 x 270, matte + 5 semantic
+groups; the two vision settings of ``scripts/bench_pvh.py``): the cell summary of
+:class:`~synthcap.vision.pvh_images.HullImages` by either path (one pass over sparse images,
+two over dense ones) equals a max-pool of the pixels; the centring's fixed grid culled in one
+level equals the two-level culling and the direct engine; FrameHull equals the direct engine
+at its snapped centres."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+
+from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
+from synthcap.vision import pvh_images
+from synthcap.vision.frame_hull import FrameHull
+from synthcap.vision.pvh import ProbabilisticVisualHull
+from synthcap.vision.pvh_images import PIXEL_CELL, HullImages
+
+# bench_pvh's settings: the benchmark's (wide beliefs, abstaining views, matte faults) and
+# bench_infer's (sparse semantic channels).
+SETTINGS = {
+    "benchmark": {"faults": "studio", "semantic_missing": "abstain", "semantic_sigma": 3.0, "occluders": 1,
+                  "motion": "../shared/mocap/bandai1/dataset-1_walk_normal_001.bvh"},
+    "infer": {"faults": "clean", "semantic_missing": "zero", "semantic_sigma": 1.0, "occluders": 0,
+              "motion": "procedural:walk?seconds=4&seed=1"},
+}
+
+
+@pytest.fixture(scope="module", params=list(SETTINGS))
+def take(request):
+    """``(cameras, [(mattes (V, H, W), semantic (V, 5, H, W)) float32] of 3 frames, setting)``."""
+    keys = dict(SETTINGS[request.param])
+    spec = TakeSpec(request.param, keys.pop("motion"), seed=5, rig="totalcapture", width=480, height_px=270,
+                    frames=(20, 23), detector="openpose_like", semantic_mode="groups", occlusion="labels", pvh=False, **keys)
+    frames = []
+    with TakeSynthesizer(spec) as synth:
+        cameras = synth.scene.cameras
+        for sample in synth.stream_samples():
+            frames.append((np.asarray(sample.mattes, np.float32), np.asarray(sample.semantic, np.float32)))
+    return cameras, frames, request.param
+
+
+def pooled(images: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+    """The plain summary: cells ``(V, C, hc, wc)`` holding a pixel > 0, and planes ``(V, C)`` of ones."""
+    t = torch.as_tensor(images)
+    V, C, H, W = t.shape
+    cells = F.max_pool2d(t.reshape(1, V * C, H, W), PIXEL_CELL, PIXEL_CELL, ceil_mode=True).reshape(V, C, -1, -(-W // PIXEL_CELL))
+    return cells > 0, (t.amin(dim=(2, 3)) == 1) & (t.amax(dim=(2, 3)) == 1)
+
+
+def both_paths(images: np.ndarray) -> list[tuple[torch.Tensor, torch.Tensor] | None]:
+    """The summary of ``images (V, C, H, W)`` float32 by the one-pass and the two-pass path."""
+    bits = torch.as_tensor(images).view(torch.int32)
+    return [path(bits, 0x7F800000, 0x3F800000) for path in (pvh_images._sparse_cells, pvh_images._dense_cells)]
+
+
+def test_cell_summary_paths_equal_a_max_pool_on_rendered_frames(take):
+    cameras, frames, setting = take
+    for mattes, semantic in frames:
+        for group in (mattes[:, None], semantic):
+            want = pooled(group)
+            for got in both_paths(group):
+                assert torch.equal(got[0], want[0]) and torch.equal(got[1], want[1])
+        images = HullImages([mattes, semantic])
+        assert torch.equal(images.occupied(), pooled(np.concatenate([mattes[:, None], semantic], 1))[0])
+    if setting == "benchmark":  # abstaining views: planes of ones found
+        assert bool(HullImages([mattes, semantic]).ones().any())
+
+
+@pytest.mark.parametrize("shape", [(2, 3, 5, 7), (3, 2, 8, 16), (2, 2, 19, 21), (1, 4, 270, 480)])
+def test_cell_summary_paths_on_edge_shapes_and_bad_values(shape):
+    """Partial bands and cells at the bottom and right edges, images lower than one band, planes
+    of ones; a negative, infinite or NaN pixel makes both paths give up (the exact check then
+    raises or accepts -0.0)."""
+    rng = np.random.default_rng(sum(shape))
+    images = np.where(rng.random(shape) < 0.01, rng.random(shape), 0.0).astype(np.float32)
+    images[0, -1, -1, -1] = 0.5  # the last pixel of a partial cell
+    images[-1, 0] = 1.0  # a plane of ones
+    want = pooled(images)
+    for got in both_paths(images):
+        assert torch.equal(got[0], want[0]) and torch.equal(got[1], want[1])
+    for value in (-1e-9, -0.0, np.inf, np.nan):
+        bad = images.copy()
+        bad[0, 0, shape[2] // 2, shape[3] // 2] = value
+        assert both_paths(bad) == [None, None]
+
+
+def test_centring_grid_in_one_level_equals_two_levels_and_the_direct_engine(take):
+    """The centring's grid never moves: from its second frame on all its cells are culled at
+    once (cells no image can keep left out); the same volume as the first, two-level call."""
+    cameras, frames, _ = take
+    hull = FrameHull(cameras).centring.hull
+    engine = hull._lattice
+    centre = torch.tensor([0.0, 0.0, 1.25], dtype=torch.float64)
+    direct = ProbabilisticVisualHull(cameras, hull.grid, hull.outside, engine="direct")
+    for mattes, _ in frames:
+        images = HullImages([mattes])
+        engine._whole.clear()
+        engine._geometry.clear()
+        two = hull(images, centre)
+        one = hull(images, centre)
+        assert engine._whole, "the second call culls in one level"
+        assert torch.equal(one.occupancy, two.occupancy) and float(one.occupancy.max()) > 0.05
+        reference = direct(mattes[:, None], one.centres).occupancy
+        # float32 grid_sample coordinates (~1e-5 px) at the binary mattes' edges: up to ~3e-5 here.
+        torch.testing.assert_close(one.occupancy, reference, atol=1e-4, rtol=0)
+
+
+def test_frame_hull_equals_the_direct_engine_on_rendered_frames(take):
+    cameras, frames, _ = take
+    frame_hull = FrameHull(cameras)
+    direct = ProbabilisticVisualHull(cameras, frame_hull.grid, engine="direct")
+    for mattes, semantic in frames:
+        volume, centre = frame_hull(mattes, semantic)
+        reference = direct(np.concatenate([mattes[:, None], semantic], 1), centre).occupancy[0]
+        torch.testing.assert_close(volume, reference, atol=1e-5, rtol=0)
+        assert float(volume[0].max()) > 0.01 and float(volume[1:].max()) > 0.0  # not empty (studio faults thin the benchmark setting's matte hull)
