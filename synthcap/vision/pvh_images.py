@@ -13,9 +13,14 @@ as an integral image, and it checks that every pixel is a finite non-negative nu
 order is the values' order for finite values >= +0.0, above which lie +inf and NaN, while
 every negative number (sign bit set) is a negative integer: the integer cell maxima give the
 occupancy (> 0) and, with the integer minimum of the channel (one more pass, about half the
-cost of the maxima), the check (maxima below the pattern of +inf, minimum >= 0). A channel
-that fails it gets the exact check on the values (which accepts ``-0.0``, as ``>= 0`` does,
-and then takes the cell maxima of the values themselves) or its error.
+cost of the maxima), the check (maxima below the pattern of +inf, minimum >= 0). Sparse
+images (at most :data:`SPARSE_BANDS` of the bands of ``PIXEL_CELL`` rows hold a non-zero
+pixel, judged on one row per band: the semantic channels of ``synthcap infer``'s takes) take
+one pass instead: the row maxima of the patterns read as *unsigned* integers, where every
+negative number lies above +inf, check the values, and only the bands holding a non-zero
+pixel are read again for their cells. A channel that fails the check gets the exact check
+on the values (which accepts ``-0.0``, as ``>= 0`` does, and then takes the cell maxima of
+the values themselves) or its error.
 """
 
 from __future__ import annotations

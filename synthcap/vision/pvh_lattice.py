@@ -22,8 +22,9 @@ whether the view sees the point, and per point whether enough views see it.
 Per frame, exactly as the direct engine (the same Eq. 4-8, the same outside rule), for
 each channel on its own:
 
-1. coarse cells, then the cells of the coarse cells some channel keeps, are culled **per
-   channel**: a cell is culled in channel c when some view that sees all its points
+1. coarse cells, then the cells of the coarse cells some channel keeps (a coarse row keeps
+   its cells' rows), are culled **per channel** (a small grid at a position seen before, the
+   centring's, in one level: all its cells that some image could keep, rows cached): a cell is culled in channel c when some view that sees all its points
    (``"ignore"``; ``"empty"``: any view, unseen points being 0 there) has only zero pixels of
    channel c in the box (tested in O(1) on the integral image of 8 x 8-pixel cells of
    :class:`~synthcap.vision.pvh_images.HullImages`), or when fewer than ``min_views`` views
