@@ -13,9 +13,14 @@ as an integral image, and it checks that every pixel is a finite non-negative nu
 order is the values' order for finite values >= +0.0, above which lie +inf and NaN, while
 every negative number (sign bit set) is a negative integer: the integer cell maxima give the
 occupancy (> 0) and, with the integer minimum of the channel (one more pass, about half the
-cost of the maxima), the check (maxima below the pattern of +inf, minimum >= 0). A channel
-that fails it gets the exact check on the values (which accepts ``-0.0``, as ``>= 0`` does,
-and then takes the cell maxima of the values themselves) or its error.
+cost of the maxima), the check (maxima below the pattern of +inf, minimum >= 0). Sparse
+images (at most :data:`SPARSE_BANDS` of the bands of ``PIXEL_CELL`` rows hold a non-zero
+pixel, judged on one row per band: the semantic channels of ``synthcap infer``'s takes) take
+one pass instead: the row maxima of the patterns read as *unsigned* integers, where every
+negative number lies above +inf, check the values, and only the bands holding a non-zero
+pixel are read again for their cells. A channel that fails the check gets the exact check
+on the values (which accepts ``-0.0``, as ``>= 0`` does, and then takes the cell maxima of
+the values themselves) or its error.
 """
 
 from __future__ import annotations
@@ -29,6 +34,9 @@ from synthcap.errors import InputFormatError
 
 # Pixels per side of the cells whose occupancy the culling tests read.
 PIXEL_CELL = 8
+# Images with at most this share of bands of PIXEL_CELL rows holding a non-zero pixel are
+# summarised in one pass over the pixels (the sparse semantic channels), others in two.
+SPARSE_BANDS = 0.25
 # The integer type of a float's bit pattern and the pattern of +inf: for finite values >= +0.0
 # the patterns are the non-negative integers below it, ordered as the values.
 # (The patterns of 1.0 find the planes that are 1 everywhere.)
@@ -143,27 +151,28 @@ class HullImages:
         (a box of cells is empty in channel c iff its four corners sum to 0); float32, whose
         integers are exact up to 2^24 cells, for ``embedding_bag``'s weighted sums."""
         if self._integral is None:
-            occupied = self.occupied().to(torch.float32)
-            hc, wc = occupied.shape[2:]
-            # Sums over the cells above and left of each corner: two products with 0/1
-            # triangles (exact: integers below 2^24), far cheaper than cumsum here.
-            rows = torch.ones(hc + 1, hc, device=occupied.device).tril(-1)
-            cols = torch.ones(wc + 1, wc, device=occupied.device).tril(-1)
-            counts = rows @ occupied @ cols.T
-            self._integral = counts.permute(0, 2, 3, 1).contiguous()
+            occupied = self.occupied().permute(0, 2, 3, 1)  # (V, hc, wc, C)
+            V, hc, wc, C = occupied.shape
+            # Sums over the cells above and left of each corner, in int32 along the channel-last
+            # layout (exact in float32: integers below 2^24).
+            integral = torch.zeros((V, hc + 1, wc + 1, C), dtype=torch.float32, device=occupied.device)
+            integral[:, 1:, 1:] = occupied.to(torch.int32).cumsum(1).cumsum(2)
+            self._integral = integral
         return self._integral
 
     def _cells(self, g: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """Checked cell occupancy ``(V, C_g, hc, wc)`` of group ``g`` and its planes of ones ``(V, C_g)``."""
+        """Checked cell occupancy ``(V, C_g, hc, wc)`` of group ``g`` and its planes of ones
+        ``(V, C_g)``; by :func:`_sparse_cells` where few bands of ``PIXEL_CELL`` rows hold a
+        non-zero pixel (one row of each band looked at first), else by :func:`_dense_cells`."""
         group = self.groups[g]
         kind, inf_bits, one_bits = _BITS[group.dtype]
         bits = group.view(kind)
-        cells = _cell_max(bits)
-        top, low = cells.amax(dim=(2, 3)), bits.amin(dim=(2, 3))  # per plane
-        if int(top.max()) < inf_bits and int(low.min()) >= 0:  # all finite and >= +0.0
-            return cells > 0, (top == one_bits) & (low == one_bits)
+        sparse = float((bits[:, :, ::PIXEL_CELL].amax(dim=3) != 0).float().mean()) <= SPARSE_BANDS
+        checked = (_sparse_cells if sparse else _dense_cells)(bits, inf_bits, one_bits)
+        if checked is not None:
+            return checked
         lo, hi = self._check(g)
-        return _cell_max(group) > 0, (lo == 1) & (hi == 1)
+        return _cell_max(group, group.amax(dim=3)) > 0, (lo == 1) & (hi == 1)
 
     def _check(self, g: int) -> tuple[torch.Tensor, torch.Tensor]:
         """Per plane ``(V, C_g)`` minimum and maximum of group ``g`` (InputFormatError if a value
@@ -179,15 +188,88 @@ class HullImages:
         return lo, hi
 
 
-def _cell_max(images: torch.Tensor) -> torch.Tensor:
+def _dense_cells(bits: torch.Tensor, inf_bits: int, one_bits: int) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """Cell occupancy ``(V, C, hc, wc)`` and planes of ones ``(V, C)`` of the pixels' bit patterns
+    ``bits (V, C, H, W)``, or None if a pixel is negative, infinite or NaN: the cells' maxima
+    (rows first: the reduction over a cell's rows runs along whole image rows), then the
+    planes' minima (two passes)."""
+    V, C, H, W = bits.shape
+    hc, full = -(-H // PIXEL_CELL), H // PIXEL_CELL * PIXEL_CELL
+    rows = bits[:, :, :full].reshape(V, C, full // PIXEL_CELL, PIXEL_CELL, W).amax(dim=3)
+    if full < H:
+        rows = torch.cat([rows, bits[:, :, full:].amax(dim=2, keepdim=True)], dim=2)
+    cells = _column_max(rows.reshape(V * C * hc, W)).reshape(V, C, hc, -1)
+    top, low = cells.amax(dim=(2, 3)), bits.amin(dim=(2, 3))
+    if int(top.max()) >= inf_bits or int(low.min()) < 0:
+        return None
+    return cells > 0, (top == one_bits) & (low == one_bits)
+
+
+def _sparse_cells(bits: torch.Tensor, inf_bits: int, one_bits: int) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """:func:`_dense_cells` in one pass over the pixels, for sparse images: the rows' maxima
+    as unsigned integers check the values, and only the bands of ``PIXEL_CELL`` rows holding
+    a non-zero pixel are read again (:func:`_cell_max`)."""
+    rows = _unsigned_row_maxima(bits)  # (V, C, H)
+    top = rows.amax(dim=2)  # per plane
+    if int(top.max()) >= inf_bits:
+        return None
+    return _cell_max(bits, rows) > 0, _planes_of_ones(bits, top == one_bits, one_bits)
+
+
+def _column_max(rows: torch.Tensor) -> torch.Tensor:
+    """``(N, W)`` rows -> ``(N, wc)`` maxima over ``PIXEL_CELL`` columns (a partial last cell
+    padded with zeros: no more than the maximum of a cell of checked patterns)."""
+    N, W = rows.shape
+    wc = -(-W // PIXEL_CELL)
+    return torch.nn.functional.pad(rows, (0, wc * PIXEL_CELL - W)).view(N, wc, PIXEL_CELL).amax(dim=2)
+
+
+def _unsigned_row_maxima(bits: torch.Tensor) -> torch.Tensor:
+    """Row maxima ``(V, C, H)`` int64 of the bit patterns ``bits (V, C, H, W)`` (the int32 /
+    int64 view of float32 / float64 pixels) read as unsigned integers: where every pixel of
+    the row is finite and >= +0.0, the pattern of its largest value; a row holding +inf or NaN
+    gets at least the pattern of +inf, one holding a negative number (sign bit set) more. One
+    pass checks the values and finds the occupied rows (numpy on the CPU, which reduces
+    unsigned integers; elsewhere a maximum and a minimum)."""
+    if bits.device.type == "cpu":
+        unsigned = bits.numpy().view(np.uint32 if bits.dtype == torch.int32 else np.uint64)
+        return torch.from_numpy(unsigned.max(axis=3).astype(np.int64))
+    return torch.where(bits.amin(dim=3) < 0, torch.iinfo(torch.int64).max, bits.amax(dim=3).long())
+
+
+# Every SAMPLE_STEP-th row and column of a plane whose maximum is 1 is looked at first: a plane
+# of mattes or peaked beliefs has a pixel below 1 there, one that abstains has none.
+SAMPLE_STEP = 32
+
+
+def _planes_of_ones(bits: torch.Tensor, maximum_one: torch.Tensor, one_bits: int) -> torch.Tensor:
+    """``(V, C)`` bool: the planes of checked pixels ``bits (V, C, H, W)`` (bit patterns) that are
+    1 everywhere, given ``maximum_one (V, C)``: those whose largest pixel is 1 (the others are
+    not); a plane passing the sparse sample is read whole."""
+    ones = maximum_one & (bits[:, :, ::SAMPLE_STEP, ::SAMPLE_STEP] == one_bits).flatten(2).all(2)
+    for v, c in torch.nonzero(ones).tolist():
+        ones[v, c] = bool(bits[v, c].amin() == one_bits)
+    return ones
+
+
+def _cell_max(images: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
     """Maxima over the ``PIXEL_CELL x PIXEL_CELL`` pixel cells of ``(V, C, H, W)`` images
-    (partial cells at the right and bottom edges): ``(V, C, hc, wc)``. Rows first: the
-    reduction over the cell's rows runs along whole image rows."""
+    (partial cells at the right and bottom edges), given their row maxima ``rows (V, C, H)``:
+    ``(V, C, hc, wc)``. A band of ``PIXEL_CELL`` rows whose row maxima are all at most 0 gives
+    its cells that maximum without reading its pixels again (most bands of the sparse semantic
+    channels); the others are reduced over their rows, then over their columns."""
     V, C, H, W = images.shape
     hc, wc = -(-H // PIXEL_CELL), -(-W // PIXEL_CELL)
-    full = H // PIXEL_CELL * PIXEL_CELL
-    rows = images[:, :, :full].reshape(V, C, full // PIXEL_CELL, PIXEL_CELL, W).amax(dim=3)
-    if full < H:
-        rows = torch.cat([rows, images[:, :, full:].amax(dim=2, keepdim=True)], dim=2)
-    rows = torch.nn.functional.pad(rows, (0, wc * PIXEL_CELL - W))  # zeros: never a maximum of them
-    return rows.reshape(V, C, hc, wc, PIXEL_CELL).amax(dim=4)
+    band_top = torch.nn.functional.pad(rows, (0, hc * PIXEL_CELL - H), value=-1).reshape(V, C, hc, PIXEL_CELL).amax(dim=3)
+    out = band_top[..., None].expand(V, C, hc, wc).clone()
+    busy = torch.nonzero(band_top.reshape(-1) > 0).flatten()  # bands (v, c, b), flat
+    flat = images.contiguous().view(V * C * H, W)
+    cells = out.view(V * C * hc, wc)
+    # Whole bands, then the partial last band of each plane (H % PIXEL_CELL rows).
+    for bands, height in ((busy[busy % hc < H // PIXEL_CELL], PIXEL_CELL), (busy[busy % hc == H // PIXEL_CELL], H % PIXEL_CELL)):
+        if height and len(bands):
+            # Windows of ``height`` rows starting at any row of ``flat`` (a view, no copy).
+            windows = flat.as_strided((V * C * H - height + 1, height * W), (W, 1))
+            cols = windows.index_select(0, bands // hc * H + bands % hc * PIXEL_CELL).view(-1, height, W).amax(dim=1)
+            cells.index_copy_(0, bands, _column_max(cols).to(cells.dtype))
+    return out

@@ -22,8 +22,9 @@ whether the view sees the point, and per point whether enough views see it.
 Per frame, exactly as the direct engine (the same Eq. 4-8, the same outside rule), for
 each channel on its own:
 
-1. coarse cells, then the cells of the coarse cells some channel keeps, are culled **per
-   channel**: a cell is culled in channel c when some view that sees all its points
+1. coarse cells, then the cells of the coarse cells some channel keeps (a coarse row keeps
+   its cells' rows), are culled **per channel** (a small grid at a position seen before, the
+   centring's, in one level: all its cells that some image could keep, rows cached): a cell is culled in channel c when some view that sees all its points
    (``"ignore"``; ``"empty"``: any view, unseen points being 0 there) has only zero pixels of
    channel c in the box (tested in O(1) on the integral image of 8 x 8-pixel cells of
    :class:`~synthcap.vision.pvh_images.HullImages`), or when fewer than ``min_views`` views
@@ -46,6 +47,7 @@ Images must be non-negative (probabilities), as for the direct engine.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 from collections import OrderedDict
 
@@ -60,6 +62,11 @@ from synthcap.vision.voxel_grid import VoxelGrid
 # Two-level culling: coarse cells of about COARSE_EDGE metres (a whole number of cells per
 # edge, at least 2) are tested first, then their cells.
 COARSE_EDGE = 0.4
+# A grid position seen before whose frame has at most this many cells (the centring's fixed
+# capture volume: 28 x 15 x 10) is culled in one level, all its cells at once, rows cached:
+# the same surviving cells (a cell alive in a channel lies in a coarse cell alive there) for
+# fewer steps.
+ONE_LEVEL_CELLS = 6000
 
 
 def snap_centres(grid: VoxelGrid, centres: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -74,11 +81,11 @@ def snap_centres(grid: VoxelGrid, centres: torch.Tensor) -> tuple[torch.Tensor, 
         ``(snapped, first)``: ``(B, 3)`` metres in ``centres``' dtype, and ``(B, 3)`` int64 lattice
         index of each grid's first fine sample (fine sample ``j`` is lattice point ``first + j``).
     """
-    step = torch.as_tensor(grid.voxel_size / grid.supersample, dtype=torch.float64, device=centres.device)
-    half = torch.as_tensor(np.asarray(grid.size) / 2, dtype=torch.float64, device=centres.device)
-    m = torch.round((centres.double() - half) / step + 0.5)
-    snapped = (m - 0.5) * step + half
-    return snapped.to(centres.dtype), m.long() - grid.supersample
+    step = np.asarray(grid.voxel_size / grid.supersample, dtype=np.float64)
+    half = np.asarray(grid.size, dtype=np.float64) / 2
+    m = np.round((centres.detach().double().cpu().numpy() - half) / step + 0.5)  # a few numbers: on the host
+    snapped = torch.as_tensor((m - 0.5) * step + half, dtype=centres.dtype, device=centres.device)
+    return snapped, torch.as_tensor(m.astype(np.int64) - grid.supersample, device=centres.device)
 
 
 class _Growing:
@@ -137,9 +144,12 @@ class LatticeTables:
         # Per cell and view: the corners of its box in the integral images, and whether the
         # view fails to see all / any of its points (0 / 1 as float: added to / multiplied by
         # the box counts); per cell: whether fewer than min_views views see any point.
-        self.cull = _Growing({"corners": ((V, 4), torch.int64, 0), "bounds": ((V, 4), torch.int64, 0),
-                              "not_all": ((V,), torch.float32, 0),
-                              "any_seen": ((V,), torch.float32, 0), "too_few": ((), torch.bool, 0)}, device)
+        # A coarse level also keeps its fine cells' rows ("children", C order).
+        shapes = {"corners": ((V, 4), torch.int64, 0), "bounds": ((V, 4), torch.int64, 0), "not_all": ((V,), torch.float32, 0),
+                  "any_seen": ((V,), torch.float32, 0), "too_few": ((), torch.bool, 0)}
+        if fine is not None:
+            shapes["children"] = (((self.cell // fine.cell) ** 3,), torch.int64, 0)
+        self.cull = _Growing(shapes, device)
         self.points = _Growing({"coords": ((V, n, 2), dtype, 1), "seen": ((V, n), torch.bool, 1),
                                 "counted": ((n,), dtype, 0), "full": ((), torch.bool, 0)}, device)
         self.origin = torch.zeros(3, dtype=torch.int64, device=device)
@@ -187,18 +197,20 @@ class LatticeTables:
         bounds = torch.cat([bounds[..., :2].amin(1), bounds[..., 2:].amax(1)], -1)
         not_all = data["not_all"].index_select(0, rows).reshape(len(cells), -1, self.V).amax(1) > 0
         any_seen = data["any_seen"].index_select(0, rows).reshape(len(cells), -1, self.V).amax(1) > 0
-        return self._append(bounds, not_all, any_seen)
+        return self._append(bounds, not_all, any_seen, {"children": rows.reshape(len(cells), -1)})
 
-    def _append(self, bounds: torch.Tensor, not_all: torch.Tensor, any_seen: torch.Tensor) -> torch.Tensor:
+    def _append(self, bounds: torch.Tensor, not_all: torch.Tensor, any_seen: torch.Tensor,
+                extra: dict[str, torch.Tensor] | None = None) -> torch.Tensor:
         """Rows for cells with pixel-cell boxes ``bounds (N, V, 4)`` (u0, v0, u1, v1) and
-        ``not_all`` / ``any_seen (N, V)`` bool; returns their row ids."""
+        ``not_all`` / ``any_seen (N, V)`` bool (and the ``extra`` columns of a coarse level);
+        returns their row ids."""
         u0, v0, u1, v1 = bounds.unbind(-1)
         # Corners of the box in the views' integral images (HullImages.integral), signs + + - -.
         view = torch.arange(self.V, device=self.device) * ((self.hc + 1) * (self.wc + 1))
         at = lambda v, u: view + v * (self.wc + 1) + u  # noqa: E731
         corners = torch.stack([at(v1, u1), at(v0, u0), at(v0, u1), at(v1, u0)], -1)  # (N, V, 4)
         return self.cull.append({"corners": corners, "bounds": bounds, "not_all": not_all.float(),
-                                 "any_seen": any_seen.float(), "too_few": any_seen.sum(1) < self.min_views})
+                                 "any_seen": any_seen.float(), "too_few": any_seen.sum(1) < self.min_views, **(extra or {})})
 
     def _add_points(self, rows: torch.Tensor, cells: torch.Tensor) -> None:
         pixels, seen = self._pixels(cells)
@@ -314,7 +326,8 @@ class LatticeEngine:
         self.coarse = max(2, int(round(COARSE_EDGE / (cell * float(self.step.max())))))  # cells per coarse edge
         self.bands = [grid.pooling_band(k) for k in range(3)]
         self._tables: dict[tuple[torch.device, torch.dtype, int], LatticeTables] = {}
-        self._geometry: dict[tuple, tuple] = {}  # (device, dtype, first) -> candidate cells / coarse rows
+        self._geometry: dict[tuple, _CullRows] = {}  # (device, dtype, first) -> the frame's coarse rows
+        self._whole: dict[tuple, tuple] = {}  # (device, dtype, first) -> all the frame's cells and their rows
 
     def tables(self, device: torch.device, dtype: torch.dtype, factor: int = 1) -> LatticeTables:
         """The tables of cells of ``cell * factor`` lattice points on ``device`` in ``dtype``, built
@@ -372,81 +385,109 @@ class LatticeEngine:
             return empty(), snapped[0], 0.0
         alive = ~self._culled(culling, integral)  # (M, C)
         keep = torch.nonzero(alive.any(1)).flatten()
-        cells, rows, alive = cells[keep], culling.rows[keep], alive[keep]
+        cells, rows, alive = (x.index_select(0, keep) for x in (cells, culling.rows, alive))
         if len(cells) == 0:
             return empty(), snapped[0], 0.0
         prow = t.point_rows(rows, cells)
         # Cells every view sees whole first: their samples need no outside rule.
         full = t.points.data["full"].index_select(0, prow)
         order = torch.argsort(~full, stable=True)
-        cells, prow, alive, n_full = cells[order], prow[order], alive[order], int(full.sum())
+        cells, prow, alive = (x.index_select(0, order) for x in (cells, prow, alive))
+        n_full = int(full.sum())
         data = t.points.data  # after point_rows, which may grow the tables
         corners = cells * self.cell - torch.tensor(first, device=device)  # (K, 3) fine index of each cell's first point
         occupancy = empty()
         ones = images.ones().T.tolist()  # per channel and view
+        # Per channel: its cells (in order: those seen whole first) and how many are seen whole.
+        counts, splits = alive.sum(0).tolist(), alive[:n_full].sum(0).tolist()
+        members = torch.nonzero(alive.T)[:, 1].split(counts)
         for channels in images.group_channels():  # one box per channel group (channels of one producer)
             some = torch.nonzero(alive[:, channels.start : channels.stop].any(1)).flatten()
-            box = _Box(self.grid, self.bands, corners[some], self.cell, len(channels), dtype, device) if len(some) else None
+            box = _Box(self.grid, self.bands, corners.index_select(0, some), self.cell, len(channels), dtype, device) if len(some) else None
             if box is None or box.empty:
                 continue
             flat = box.flat(corners - box.lo)[:, None] + box.flat(t.local)  # (K, n) the cells' points in the box
             for k, c in enumerate(channels):
-                which = torch.nonzero(alive[:, c]).flatten()
-                split = int(torch.searchsorted(which, n_full))
-                for part, whole in ((which[:split], True), (which[split:], False)):
-                    if len(part):
-                        values = self._channel(images.plane(c), data, prow[part], ones[c], whole, plan, c)
-                        box.scatter(k, flat[part].flatten(), values)
+                if counts[c]:
+                    values = self._channel(images.plane(c), data, prow.index_select(0, members[c]), splits[c], ones[c], plan, c)
+                    box.scatter(k, flat.index_select(0, members[c]).flatten(), values)
             box.pool_into(occupancy[channels.start : channels.stop])
-        return occupancy, snapped[0], int(alive.sum()) / total
+        return occupancy, snapped[0], sum(counts) / total
 
-    def _channel(self, plane: torch.Tensor, data: dict[str, torch.Tensor], prow: torch.Tensor,
-                 ones: list[bool], full: bool, plan: list | None = None, channel: int = 0) -> torch.Tensor:
+    def _channel(self, plane: torch.Tensor, data: dict[str, torch.Tensor], prow: torch.Tensor, split: int,
+                 ones: list[bool], plan: list | None = None, channel: int = 0) -> torch.Tensor:
         """Eq. 4-7 in one channel (``plane (V, 1, H, W)``) at the points of point-table rows
-        ``prow (K,)``: ``(K n,)`` values. ``ones``: per view, its plane is 1 everywhere; with
+        ``prow (K,)``: ``(K n,)`` values; every view sees every point of the first ``split`` cells
+        (no outside rule to apply there). ``ones``: per view, its plane is 1 everywhere; with
         ``"ignore"`` such a view's factor is 1 (up to the rounding of ``grid_sample``'s
-        weights, ~1e-7) wherever it sees the point or not, so it is not sampled. ``full``:
-        every view sees every point of these cells (no outside rule to apply)."""
+        weights, ~1e-7) wherever it sees the point or not, so it is not sampled. One
+        ``grid_sample`` per run of views sampled."""
+        n = data["coords"].shape[2]
+        rest, start = prow[split:], split * n  # the cells with the outside rule and their first value
         skip = ones if self.mode == "ignore" else [False] * len(ones)
         product = None
-        for a, b in _runs(skip):  # one grid_sample per run of views sampled
+        for a, b in _runs(skip):
             coords = data["coords"][a:b].index_select(1, prow)  # (b - a, K, n, 2)
             values = F.grid_sample(plane[a:b], coords.reshape(b - a, 1, -1, 2), "bilinear", "border", align_corners=False)
             values = values.reshape(b - a, -1)
             if plan is not None:
                 plan.append((channel, a, coords.reshape(b - a, -1, 2)))
-            if not full:  # a view that does not see a point abstains (factor 1, "ignore") or empties it (0)
-                seen = data["seen"][a:b].index_select(1, prow).reshape(b - a, -1)
-                values = torch.where(seen, values, 1.0 if self.mode == "ignore" else 0.0)
+            if len(rest):  # a view that does not see a point abstains (factor 1, "ignore") or empties it (0)
+                seen = data["seen"][a:b].index_select(1, rest).reshape(b - a, -1)
+                values[:, start:] = torch.where(seen, values[:, start:], 1.0 if self.mode == "ignore" else 0.0)
             part = values.prod(0)
             product = part if product is None else product * part
-        if self.mode == "empty" or full:
-            return product if product is not None else plane.new_ones(len(prow) * data["coords"].shape[2])
-        counted = data["counted"].index_select(0, prow).reshape(-1)
-        return counted if product is None else product * counted
+        if product is None:
+            product = plane.new_ones(len(prow) * n)
+        if self.mode == "ignore" and len(rest):  # too few views see the point: 0
+            product[start:] *= data["counted"].index_select(0, rest).reshape(-1)
+        return product
 
     def _candidates(self, t: LatticeTables, dtype: torch.dtype, first: tuple[int, ...], lo: list[int], hi: list[int],
                     integral: torch.Tensor) -> tuple[torch.Tensor, "_CullRows | None"]:
         """Cells ``(M, 3)`` of the frame's cells ``lo..hi`` that lie in coarse cells some
         channel keeps, and their culling data. The frame's coarse rows do not depend on the
         images: cached per grid position (a grid that does not move, like the centring's,
-        reuses them every frame)."""
+        reuses them every frame); at a position seen before with at most
+        :data:`ONE_LEVEL_CELLS` cells, all the frame's cells are candidates (one level)."""
+        key = (t.device, dtype, first)
+        if key in self._whole:
+            return self._whole[key]
+        shape = [b - a + 1 for a, b in zip(lo, hi)]
+        if key in self._geometry and int(np.prod(shape)) <= ONE_LEVEL_CELLS:
+            lo_t, hi_t = torch.tensor(lo, device=t.device), torch.tensor(hi, device=t.device)
+            cells = lo_t + _box_offsets(tuple(shape), t.device)
+            rows = t.cull_rows(lo_t, hi_t).reshape(-1)
+            keep = torch.nonzero(~self._never_kept(_CullRows(t, rows))).flatten()
+            if len(self._whole) >= 8:
+                self._whole.clear()
+            self._whole[key] = cells[keep], (_CullRows(t, rows[keep]) if len(keep) else None)
+            return self._whole[key]
         coarse = self.tables(t.device, dtype, self.coarse)
         # Coarse cells: every frame looks at the same number per axis (enough for any alignment).
         count = tuple((f - 1) // coarse.cell + 2 for f in self.grid.fine_shape)
         parents = [f // coarse.cell for f in first]
-        key = (t.device, dtype, first)
         if key not in self._geometry:
             if len(self._geometry) >= 8:
                 self._geometry.clear()
             lo_c, hi_c = (torch.tensor(x, device=t.device) for x in (parents, [a + n - 1 for a, n in zip(parents, count)]))
             self._geometry[key] = _CullRows(coarse, coarse.cull_rows(lo_c, hi_c).reshape(-1))
-        at = torch.nonzero(~self._culled(self._geometry[key], integral).all(1)).flatten()
-        kept = torch.tensor(parents, device=t.device) + torch.stack(torch.unravel_index(at, count), -1)
+        geometry = self._geometry[key]
+        at = torch.nonzero(~self._culled(geometry, integral).all(1)).flatten()
+        kept = torch.tensor(parents, device=t.device) + _box_offsets(count, t.device).index_select(0, at)
         children = (kept[:, None] * self.coarse + _cube(self.coarse, t.device)).reshape(-1, 3)
+        rows = coarse.cull.data["children"].index_select(0, geometry.rows.index_select(0, at)).reshape(-1)
         inside = ((children >= torch.tensor(lo, device=t.device)) & (children <= torch.tensor(hi, device=t.device))).all(1)
-        cells = children[inside]
-        return cells, (_CullRows(t, t.rows_at(cells)) if len(cells) else None)
+        inside = torch.nonzero(inside).flatten()
+        cells = children.index_select(0, inside)
+        return cells, (_CullRows(t, rows.index_select(0, inside)) if len(cells) else None)
+
+    def _never_kept(self, culling: "_CullRows") -> torch.Tensor:
+        """``(M,)`` True where the cells are culled whatever the images: fewer than ``min_views``
+        views see any of their points (``"ignore"``), or some view sees none (``"empty"``)."""
+        if self.mode == "ignore":
+            return culling.too_few
+        return (culling.any_seen == 0).any(1)
 
     def _culled(self, culling: "_CullRows", integral: torch.Tensor) -> torch.Tensor:
         """``(M, C)`` True where the cells are provably 0 in the channel (module docstring,
@@ -455,7 +496,8 @@ class LatticeEngine:
         C = integral.shape[-1]
         # The occupied pixel cells in each box, as the signed sum of its four corners.
         if C == 1:
-            count = torch.mv(integral.reshape(-1).take(corners), self._signs(1, integral)[0])[:, None]
+            sums = integral.reshape(-1).index_select(0, corners.reshape(-1)).reshape(corners.shape)
+            count = torch.mv(sums, self._signs(1, integral)[0])[:, None]
         else:
             count = F.embedding_bag(corners, integral.reshape(-1, C), mode="sum",
                                     per_sample_weights=self._signs(len(corners), integral))
@@ -550,6 +592,13 @@ def _unique_first(values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def _cube(edge: int, device: torch.device) -> torch.Tensor:
-    """``(edge^3, 3)`` integer offsets of a cube, C order."""
-    axis = torch.arange(edge, device=device)
-    return torch.stack(torch.meshgrid(axis, axis, axis, indexing="ij"), -1).reshape(-1, 3)
+    """``(edge^3, 3)`` integer offsets of a cube, C order (cached: not to be written to)."""
+    return _box_offsets((edge,) * 3, device)
+
+
+@functools.lru_cache(maxsize=64)
+def _box_offsets(shape: tuple[int, ...], device: torch.device) -> torch.Tensor:
+    """``(prod(shape), 3)`` int64 offsets of the points of a box of ``shape``, C order (row ``i``:
+    the unravelled index ``i``); cached: not to be written to."""
+    axes = [torch.arange(n, device=device) for n in shape]
+    return torch.stack(torch.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(shape))
