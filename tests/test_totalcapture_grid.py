@@ -1,7 +1,8 @@
 """The PVH grid on real takes (issue 15): ``import-totalcapture --pvh-resolution / --pvh-size``
 stores the volume on that grid with its grid record, so a convnet trained on a 16^3 synthetic
 grid (Table 9) can be evaluated on TotalCapture and one of another grid is refused, naming the
-file and both grids; ``evaluate --dataset totalcapture`` imports on the checkpoint's grid.
+file and both grids; ``evaluate --dataset totalcapture`` and ``finetune --root`` import on the
+checkpoint's grid.
 
 The real-format takes are the exporter's: synthetic takes (real rendering) written in
 TotalCapture's layout and read back through the real-data reader."""
@@ -148,6 +149,18 @@ def test_evaluate_totalcapture_imports_on_the_checkpoints_grid(world, tmp_path):
     line = err.splitlines()[-1]  # after the import's progress bars
     assert line.startswith("synthcap evaluate: error: ") and ".h5: the convnet was trained on PVH volumes of 16^3" in line
     assert "16^3 voxels over 1.8 m, take 's1_walking2' has 30^3 voxels over 2 m" in line
+
+
+def test_finetune_imports_the_split_on_the_pretrained_convnets_grid(world, tmp_path):
+    cache = tmp_path / "cache"
+    code, out, err = _synthcap("finetune", world["small_net"], "--out", tmp_path / "ft", "--root", world["root"],
+                               "--cache", cache, "--subjects", "S1", "--steps", "1", "--device", "cpu")
+    assert code == 0, err
+    paths = sorted(cache.glob("*.h5"))
+    assert paths
+    for path in paths:
+        with h5py.File(path, "r") as f:
+            assert stored_grid(f) == SMALL_GRID
 
 
 def test_bad_grid_options_are_refused():

@@ -21,7 +21,7 @@ def add_finetune_parser(subparsers: argparse._SubParsersAction) -> argparse.Argu
     )
     p.add_argument("checkpoint", type=Path, help="pretrained stage checkpoint (.../checkpoints/last.pt)")
     p.add_argument("--out", type=Path, required=True, help="output folder (checkpoints, tb, finetune.json)")
-    p.add_argument("--root", type=Path, default=None, help="TotalCapture dataset folder (imports the train split)")
+    p.add_argument("--root", type=Path, default=None, help="TotalCapture dataset folder (imports the train split; a convnet's PVH on the grid it was trained on)")
     p.add_argument("--cache", type=Path, default=None, help="import cache folder (default OUT/cache)")
     p.add_argument("--takes", type=Path, nargs="*", default=[], help="already imported take files or folders")
     p.add_argument("--subjects", default="", help="comma-separated subjects of the train split (default S1-S3)")

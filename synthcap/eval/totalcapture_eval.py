@@ -290,10 +290,7 @@ def on_the_convnet_grid(options: TotalCaptureOptions, pipeline) -> TotalCaptureO
         ``options`` on the convnet's cubic grid; unchanged when the pipeline runs no convnet or
         its grid is not a cube (which no config makes; the convnet's check then names both grids).
     """
-    resolution, size = pipeline.grid["resolution"], pipeline.grid["size"]
-    if not pipeline.needs_volume or len(set(resolution)) != 1 or len(set(size)) != 1:
-        return options
-    return dataclasses.replace(options, pvh_resolution=int(resolution[0]), pvh_size=float(size[0]))
+    return options.on_grid(pipeline.grid) if pipeline.needs_volume else options
 
 
 def imu_only_takes(takes: list[Path]) -> list[str]:

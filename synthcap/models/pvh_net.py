@@ -75,6 +75,9 @@ class PVHNet(nn.Module):
         return self.head(self.features(volume)).view(volume.shape[0], self.config.joints, 3)
 
 
+GRID_KINDS = frozenset({"pvh_net", "fused"})  # the checkpoint kinds whose model_meta records a PVH grid
+
+
 def trained_grid(model_meta: dict) -> dict[str, list]:
     """The PVH grid record (:func:`~synthcap.vision.voxel_grid.grid_record`) a convnet checkpoint's
     ``model_meta`` (kind ``pvh_net`` or ``fused``) says it was trained on (``"grid"``; checkpoints

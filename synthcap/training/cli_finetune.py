@@ -13,7 +13,8 @@ import torch
 from synthcap.datasets.totalcapture.options import TotalCaptureOptions
 from synthcap.datasets.totalcapture.protocol import Protocol, import_split, parse_cameras
 from synthcap.errors import ConfigError
-from synthcap.training.finetune import FinetuneConfig, run_finetune
+from synthcap.models.pvh_net import GRID_KINDS, trained_grid
+from synthcap.training.finetune import FinetuneConfig, load_checkpoint, run_finetune
 
 
 def _csv(text: str) -> tuple[str, ...]:
@@ -30,6 +31,9 @@ def training_takes(args: argparse.Namespace) -> list[str]:
     protocol = Protocol(split="train", subjects=_csv(args.subjects), cameras=parse_cameras(args.cameras),
                         frame_step=args.frame_step)
     options = TotalCaptureOptions(matte=args.matte, detections=args.detections, pvh=not args.no_pvh)
+    meta = load_checkpoint(args.checkpoint)["model_meta"]
+    if meta.get("kind") in GRID_KINDS:  # the PVH on the grid the pretrained convnet was trained on
+        options = options.on_grid(trained_grid(meta))
     paths = import_split(args.root, args.cache or args.out / "cache", protocol, options, log=print)
     return [str(p) for p in paths]
 

@@ -45,7 +45,7 @@ from synthcap.data.hdf5_take import INDEX_FILE, open_take, take_paths
 from synthcap.datasets.totalcapture.protocol import TEST
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.models.config import StageConfig, stage_config_from_dict, stored_table, to_table
-from synthcap.models.pvh_net import check_grid, trained_grid
+from synthcap.models.pvh_net import GRID_KINDS, check_grid, trained_grid
 from synthcap.solve.solved_files import write_solved_dir
 from synthcap.solve.take_solve import TakeSolveConfig
 from synthcap.training.provenance import state_digest
@@ -281,7 +281,7 @@ def load_pretrained(task: Task, state: dict[str, Any], path: str) -> None:
         InputFormatError: another PVH grid, or a network of another architecture (e.g. other
             PVH channels).
     """
-    if {task.model_meta["kind"], state["model_meta"].get("kind")} <= {"pvh_net", "fused"}:  # first: the data's grid
+    if {task.model_meta["kind"], state["model_meta"].get("kind")} <= GRID_KINDS:  # first: the data's grid
         check_grid(trained_grid(state["model_meta"]), trained_grid(task.model_meta), path, "the fine-tuning takes")
 
     def without_grid(meta: dict) -> dict:  # checked above; checkpoints before it was recorded lack it

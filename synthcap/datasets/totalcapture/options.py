@@ -182,6 +182,16 @@ class TotalCaptureOptions:
 
         return VoxelGrid(self.pvh_resolution, self.pvh_size)
 
+    def on_grid(self, record: Mapping[str, Any]) -> "TotalCaptureOptions":
+        """These options with the PVH on the cubic grid of ``record`` (a grid record,
+        :func:`~synthcap.vision.voxel_grid.grid_record`: ``resolution`` voxels and ``size`` metres
+        per axis); unchanged for a grid that is not a cube (which no config makes: a convnet's grid
+        check then names both grids)."""
+        resolution, size = record["resolution"], record["size"]
+        if len(set(resolution)) != 1 or len(set(size)) != 1:
+            return self
+        return dataclasses.replace(self, pvh_resolution=int(resolution[0]), pvh_size=float(size[0]))
+
     def to_dict(self) -> dict[str, Any]:
         """Every option as JSON-ready values (``cameras`` a list, ``offsets`` a dict), less
         the grid keys at their defaults (the cache key of older files)."""
