@@ -283,6 +283,16 @@ def test_base_paths_are_checked(base):
         spec_from_dict(table, "spec.toml")
 
 
+def test_unseen_subjects_must_be_body_shapes_of_the_test_takes(base, tmp_path):
+    spec = spec_from_dict(_spec(base, [{"name": "imu_drift", "values": [1]}], unseen_subjects=["child"]),
+                          "spec.toml")
+    with pytest.raises(ConfigError, match=r"spec.toml: key 'base.unseen_subjects': 'child' is not a body shape"
+                                          r" of the test takes .*test.toml: body.shapes = \['male'\]"):
+        plan(spec, tmp_path)
+    assert plan(spec_from_dict(_spec(base, [{"name": "imu_drift", "values": [1]}], unseen_subjects=["male"]),
+                               "spec.toml"), tmp_path)
+
+
 @pytest.mark.parametrize("path", sorted((REPO / "training" / "sweeps").glob("*.toml")), ids=lambda p: p.stem)
 def test_example_specs_plan(path, tmp_path, monkeypatch):
     monkeypatch.chdir(REPO)  # their paths are relative to the repository, as the benchmark's

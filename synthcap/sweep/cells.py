@@ -142,6 +142,18 @@ def base_takes_complete(table: dict, folder: str, source: str) -> bool:
     return True
 
 
+def _check_unseen_subjects(spec: SweepSpec, test: dict) -> None:
+    """ConfigError when an unseen subject of ``spec`` is no body shape the base test takes are drawn
+    from (its Unseen columns would be empty: the takes' subject is their body shape)."""
+    from synthcap.synth.generate_config import config_from_dict  # deferred: the simulator's assets
+
+    shapes = config_from_dict(test, spec.base.test).body.shapes
+    missing = [s for s in spec.base.unseen_subjects if s not in shapes]
+    if missing:
+        raise ConfigError(f"{spec.source}: key 'base.unseen_subjects': {missing[0]!r} is not a body shape of the "
+                          f"test takes ({spec.base.test}: body.shapes = {list(shapes)})")
+
+
 def plan(spec: SweepSpec, out: str | Path) -> list[Cell]:
     """Every cell of the sweep in grid order (first axis slowest, then seeds).
 
@@ -158,6 +170,7 @@ def plan(spec: SweepSpec, out: str | Path) -> list[Cell]:
     out = Path(out).resolve()
     presets = out / PRESETS
     bases = base_tables(spec)
+    _check_unseen_subjects(spec, bases["test"])
     stages = base_stage_tables(spec)
     # the base's training takes, where its recipe reads them (a cell with the base's training config uses them)
     recipe_folders = {role: sorted(f) for role, f in data_folders(stages, spec.base.root).items()}
