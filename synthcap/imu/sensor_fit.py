@@ -81,9 +81,8 @@ STATIC_RATE = 0.5  # rad/s ... and an angular rate below this
 GAP_MARGIN_S = 1.0  # samples this near an optical gap (filled by interpolation) are not used
 STILL_SMOOTH_S = 0.2  # the still test looks at moving means this long (s), as the filter's rest test
 STILL_MIN_S = 1.0  # and at stretches at least this long (s)
-# the motion bias's windows: long enough that a bias of 0.01 deg/s (0.1 deg of drift) stands
-# above the optical pose's noise at the ends, short enough that the drift stays small-angle
-MOTION_BIAS_WINDOW_S = 10.0
+# the motion bias's strapdown steps (s): the drift is read off the optical pose this often
+MOTION_BIAS_STEP_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -425,18 +424,34 @@ def fit_inertial_axes(trial: BroadTrial, splines: SiteSplines, earth: EarthField
     return acc, gyro
 
 
-def fit_motion_bias(trial: BroadTrial, splines: SiteSplines, earth: EarthFieldConfig, gyro_delay: float,
-                    axes: np.ndarray, rest_bias: np.ndarray) -> np.ndarray:
-    """The gyro's bias change in motion, as its orientation drift shows it: over consecutive
-    windows of ``MOTION_BIAS_WINDOW_S`` in the movement phase (both ends at least
-    ``GAP_MARGIN_S`` from an optical gap), the strapdown integral of the readings less the rest
-    bias, with the axes matrix undone, is compared with the optical orientation change. A
-    bias d (scaled by the motion activity u(t), :func:`~synthcap.imu.noise.motion_activity`,
-    as the simulator applies it) makes the world-frame error rotation of a window
-    ``(sum_t u(t) R(t) dt) M^-1 d`` (first order); the windows' equations are solved for d by
-    least squares. This is the drift an orientation filter integrates; the mean of the rate
-    residual (:func:`fit_axes`'s bias) is not, where the body-frame rate has a mean that the
-    axes matrix and the bias share.
+@dataclass(frozen=True)
+class StrapdownDrift:
+    """How far the gyro's strapdown orientation drifts from the optical one over the movement
+    phase, every ``MOTION_BIAS_STEP_S`` (:func:`strapdown_drift`).
+
+    Attributes:
+        times: ``(K,)`` s, the ends of the usable steps.
+        error: ``(K, 3)`` rad, world frame (ENU): the error rotation accumulated over the
+            run's steps up to each end (first order: the steps' error rotations summed).
+        design: ``(K, 3, 3)`` s: ``int u R dt`` over the same steps (u the motion activity,
+            R sensor -> world), so that a sensor-frame rate error d while moving adds
+            ``design @ d`` to ``error``.
+        run: ``(K,)`` int: steps that follow each other without an optical gap share a run.
+    """
+
+    times: np.ndarray
+    error: np.ndarray
+    design: np.ndarray
+    run: np.ndarray
+
+
+def strapdown_drift(trial: BroadTrial, splines: SiteSplines, earth: EarthFieldConfig, gyro_delay: float,
+                    axes: np.ndarray, rest_bias: np.ndarray) -> StrapdownDrift:
+    """The strapdown drift of the gyro's readings less ``rest_bias``, with the ``axes`` matrix
+    undone, from the optical orientation (``splines``), over consecutive steps of
+    ``MOTION_BIAS_STEP_S`` in the movement phase whose ends are at least ``GAP_MARGIN_S`` from
+    an optical gap; each step starts from the optical pose, and its error rotation is summed
+    along the run it belongs to.
 
     Args:
         trial: the BROAD trial.
@@ -447,16 +462,17 @@ def fit_motion_bias(trial: BroadTrial, splines: SiteSplines, earth: EarthFieldCo
         rest_bias: ``(3,)`` its bias at rest, rad/s.
 
     Returns:
-        ``(3,)`` rad/s, sensor frame; zeros when no window fits in the movement phase.
+        The :class:`StrapdownDrift` (no rows when the movement phase is shorter than a step).
     """
-    n = int(round(MOTION_BIAS_WINDOW_S * trial.fs))
+    n = int(round(MOTION_BIAS_STEP_S * trial.fs))
     dt = 1.0 / trial.fs
     idx = np.flatnonzero(trial.movement)
     near_gap = _near_gap(trial)
     starts = np.arange(idx[0], idx[-1] + 1 - n, n)
-    starts = starts[~near_gap[starts] & ~near_gap[starts + n]]
+    usable = ~near_gap[starts] & ~near_gap[starts + n]
+    starts = starts[usable]
     if starts.size == 0:
-        return np.zeros(3)
+        return StrapdownDrift(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros(0, int))
     # reading i is the mean rate over [t_i - delay - dt/2, t_i - delay + dt/2]
     times = np.arange(trial.num_samples) / trial.fs - gyro_delay
     ideal = splines.sample(times, earth)
@@ -469,10 +485,62 @@ def fit_motion_bias(trial: BroadTrial, splines: SiteSplines, earth: EarthFieldCo
         q = rotations.multiply(q, inc[:, j])
     ends = splines.orientations(np.stack([times[starts], times[starts + n]]).ravel() - 0.5 * dt)[:, 0].reshape(2, -1, 4)
     optical = rotations.multiply(rotations.conjugate(ends[0]), ends[1])
-    error_world = rotations.rotate(ends[1], rotations.to_axis_angle(rotations.multiply(rotations.conjugate(optical), q)))
-    orientation = ideal.orientations[:, 0]
-    design = np.einsum("wn,wnij->wij", activity[window], rotations.to_matrix(orientation[window])) * dt
-    solution = np.linalg.lstsq(design.reshape(-1, 3), error_world.reshape(-1), rcond=None)[0]
+    error = rotations.rotate(ends[1], rotations.to_axis_angle(rotations.multiply(rotations.conjugate(optical), q)))
+    design = np.einsum("wn,wnij->wij", activity[window], rotations.to_matrix(ideal.orientations[window, 0])) * dt
+    run = np.cumsum(~usable)[usable]  # an unusable step between two usable ones breaks the run
+    for r in np.unique(run):
+        error[run == r] = np.cumsum(error[run == r], axis=0)
+        design[run == r] = np.cumsum(design[run == r], axis=0)
+    return StrapdownDrift((starts + n) / trial.fs, error, design, run)
+
+
+def fit_motion_bias(trial: BroadTrial, splines: SiteSplines, earth: EarthFieldConfig, gyro_delay: float,
+                    axes: np.ndarray, rest_bias: np.ndarray) -> np.ndarray:
+    """The gyro's bias change in motion, as its orientation drift shows it over the whole
+    movement phase: the strapdown integral of the readings less the rest bias, with the axes
+    matrix undone, is compared with the optical orientation every ``MOTION_BIAS_STEP_S``
+    (steps whose ends are at least ``GAP_MARGIN_S`` from an optical gap). A bias d (scaled by
+    the motion activity u(t), :func:`~synthcap.imu.noise.motion_activity`, as the simulator
+    applies it) makes the world-frame error rotation accumulated from the phase's start to t
+    ``(int_0^t u R dt) M^-1 d`` (first order); that trajectory, less its mean over each run of
+    consecutive usable steps (the optical pose it starts from is itself off), is solved for d
+    by least squares. This is the drift an orientation filter integrates; the mean of the
+    rate residual (:func:`fit_axes`'s bias) is not, where the body-frame rate has a mean that
+    the axes matrix and the bias share.
+
+    Why the whole trajectory and not independent windows: the optical orientation differs
+    from the strapdown by its own noise and bandwidth, 0.06-0.25 deg RMS per axis over 0.1 s
+    already on the BROAD trials (more under fast rotation), where the gyro's noise integrates
+    to 0.003 deg and its bias in motion to 0.005. A window's drift carries that error at both
+    its ends, so consecutive windows' drifts are anti-correlated (they change sign window by
+    window, +/-0.3 deg per 10 s on trial 07) and a bias solved from a dozen of them is off by
+    it (trial 07's x axis: 0.071 deg/s from 10 s windows, 0.046 from its trajectory); the
+    trajectory sees each optical pose once, as an error that does not accumulate. Over that
+    trajectory a constant bias in motion leaves 0.12-0.15 deg RMS on the undisturbed trials
+    02, 11 and 16 (0.28 on 07), about the optical noise; terms in the rate (scale factors
+    unequal for + and - rates, |rate|, rate^2, cross-axis products, the angular
+    acceleration), or in the acceleration, add nothing that holds across trials or from one
+    half of a trial to the other.
+
+    Args:
+        trial: the BROAD trial.
+        splines: the splines of its optical trajectory.
+        earth: the rest field.
+        gyro_delay: the gyro's latency, seconds (:func:`fit_delays`).
+        axes: ``(3, 3)`` the gyro's axes matrix M (:func:`fit_inertial_axes`).
+        rest_bias: ``(3,)`` its bias at rest, rad/s.
+
+    Returns:
+        ``(3,)`` rad/s, sensor frame; zeros when no two consecutive steps are usable.
+    """
+    drift = strapdown_drift(trial, splines, earth, gyro_delay, axes, rest_bias)
+    if drift.run.size < 2:
+        return np.zeros(3)
+    error, design = drift.error.copy(), drift.design.copy()
+    for r in np.unique(drift.run):  # each run starts from an optical pose that is itself off
+        error[drift.run == r] -= error[drift.run == r].mean(axis=0)
+        design[drift.run == r] -= design[drift.run == r].mean(axis=0)
+    solution = np.linalg.lstsq(design.reshape(-1, 3), error.reshape(-1), rcond=None)[0]
     return axes @ solution
 
 
