@@ -7,6 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 
+from scipy.signal import butter, sosfiltfilt
+
+from synthcap import rotations
 from synthcap.imu.broad import load_trial, optical_trajectory
 from synthcap.imu.broad_check import simulated_readings
 from synthcap.imu.config import InertialSensorConfig
@@ -14,6 +17,7 @@ from synthcap.imu.ideal import SiteSplines
 from synthcap.imu.noise import MOTION_TAU_S, corrupt_inertial, motion_activity
 from synthcap.imu.sensor_fit import (
     OPTICAL_CUTOFF_HZ, fit_axes, fit_motion_bias, fitted_preset, rest_field, sensor_trajectory, still_samples,
+    strapdown_drift,
 )
 from test_imu_support import MOCAP
 
@@ -73,8 +77,8 @@ def test_motion_bias_fit_reads_back_the_simulated_one(swing, shift):
     # the simulator driven by the trial's optical motion, with a known axes matrix, rest bias
     # and motion bias, and the white noise measured on the trial (no bias wander: the test
     # is of the fit, handed the rest bias); the fit gets the simulated gyro and the motion,
-    # with the optical system losing the sensor for 0.5 s at 56 s (a window's end: that
-    # window is left out)
+    # with the optical system losing the sensor for 0.5 s at 56 s (the steps near it are left
+    # out and the drift's run starts again after it)
     fitted = fitted_preset(swing)
     gyro = dataclasses.replace(fitted.gyroscope, matrix=tuple(K.ravel()), motion_bias=shift, bias_instability=0.0)
     out, truth = simulated_readings(swing, seed=0, preset=dataclasses.replace(fitted, gyroscope=gyro))
@@ -85,6 +89,64 @@ def test_motion_bias_fit_reads_back_the_simulated_one(swing, shift):
     est = fit_motion_bias(sim, splines, fitted.earth_field, gyro.delay_s, K, np.asarray(gyro.bias))
     # white noise of 1e-4 rad/s/sqrt(Hz) averages to 1.3e-5 rad/s over the minute of motion
     np.testing.assert_allclose(est, shift, atol=5e-5)
+
+
+def optical_noise(n: int, fs: float, rms_rad: float, seed: int) -> np.ndarray:
+    """``(n, 3)`` rad: white noise low-passed at 5 Hz, ``rms_rad`` per axis: an optical
+    orientation's error, correlated over a few of its frames."""
+    sos = butter(2, 5.0 / (0.5 * fs), output="sos")
+    noise = sosfiltfilt(sos, np.random.default_rng(seed).standard_normal((n, 3)), axis=0)
+    return noise * rms_rad / noise.std(axis=0)
+
+
+def test_motion_bias_fit_sees_through_the_optical_noise(swing):
+    # the real optical pose differs from the gyro's strapdown by 0.06-0.25 deg over 0.1 s (its
+    # noise and bandwidth); with 0.2 deg of such noise on the simulated truth, the drift of 10 s
+    # windows scatters by about its size and changes sign from window to window, while the
+    # fit over the whole drift trajectory still reads the simulated motion bias back
+    fitted = fitted_preset(swing)
+    shift = (0.0004, -0.0006, 0.0003)  # rad/s: 0.02-0.03 deg/s, as on the real trials
+    gyro = dataclasses.replace(fitted.gyroscope, motion_bias=shift, bias_instability=0.0)
+    out, truth = simulated_readings(swing, seed=1, preset=dataclasses.replace(fitted, gyroscope=gyro))
+    noisy = rotations.multiply(rotations.from_axis_angle(optical_noise(swing.num_samples, swing.fs, np.radians(0.2), 2)), truth)
+    sim = dataclasses.replace(swing, gyro=out.gyro[:, 0], quat=noisy)
+    splines = SiteSplines(optical_trajectory(sim, OPTICAL_CUTOFF_HZ))
+    matrix = np.asarray(gyro.matrix).reshape(3, 3)
+    est = fit_motion_bias(sim, splines, fitted.earth_field, gyro.delay_s, matrix, np.asarray(gyro.bias))
+    np.testing.assert_allclose(est, shift, atol=6e-5)
+    drift = strapdown_drift(sim, splines, fitted.earth_field, gyro.delay_s, matrix, np.asarray(gyro.bias))
+    windows = drift.error[::20]  # every 10 s
+    model = np.einsum("kij,j->ki", drift.design[::20], np.linalg.solve(matrix, shift))
+    scatter = np.diff(windows - model, axis=0)  # each window's drift less the bias's
+    assert np.sqrt(np.mean(scatter**2)) > np.radians(0.15)
+    assert np.mean(np.sign(scatter[1:]) != np.sign(scatter[:-1])) > 0.3
+
+
+def test_real_drift_in_motion_is_a_constant_bias_under_the_optical_noise():
+    # BROAD trial 07 (fast rotation), its real gyro against its optical orientation: over one
+    # 0.5 s step the two already differ by more than 0.1 deg RMS per axis (the gyro's noise
+    # integrates to 0.003 deg, its bias in motion to 0.03 deg); with the fitted constant bias
+    # in motion removed the drift trajectory stays within 0.35 deg RMS of zero over the two
+    # minutes of motion (it had accumulated 4 deg), and what is left does not accumulate:
+    # consecutive 10 s windows' drifts are anti-correlated
+    path = MOCAP.parent / "broad" / "07_undisturbed_fast_rotation_B.hdf5"
+    if not path.exists():
+        pytest.skip("../shared/broad not here")
+    trial = load_trial(path)
+    preset = fitted_preset(trial)
+    gyro = preset.gyroscope
+    matrix = np.asarray(gyro.matrix).reshape(3, 3)
+    splines = SiteSplines(sensor_trajectory(trial))
+    drift = strapdown_drift(trial, splines, preset.earth_field, gyro.delay_s, matrix, np.asarray(gyro.bias))
+    assert np.unique(drift.run).size == 1  # no optical gap in this trial's movement phase
+    steps = np.diff(drift.error, axis=0)
+    assert np.sqrt(np.mean(steps**2, axis=0)).min() > np.radians(0.1)
+    assert np.linalg.norm(drift.error[-1]) > np.radians(3.0)
+    residual = drift.error - np.einsum("kij,j->ki", drift.design, np.linalg.solve(matrix, gyro.motion_bias))
+    residual -= residual.mean(axis=0)
+    assert np.sqrt(np.mean(residual**2)) < np.radians(0.35)
+    windows = np.diff(residual[::20], axis=0)
+    assert np.mean([np.corrcoef(windows[:-1, k], windows[1:, k])[0, 1] for k in range(3)]) < 0.0
 
 
 def test_motion_activity_at_rest_comes_from_the_sensor_not_the_optical_jitter():
