@@ -523,12 +523,7 @@ def fit_motion_bias(trial: BroadTrial, splines: SiteSplines, earth: EarthFieldCo
     half of a trial to the other.
 
     Args:
-        trial: the BROAD trial.
-        splines: the splines of its optical trajectory.
-        earth: the rest field.
-        gyro_delay: the gyro's latency, seconds (:func:`fit_delays`).
-        axes: ``(3, 3)`` the gyro's axes matrix M (:func:`fit_inertial_axes`).
-        rest_bias: ``(3,)`` its bias at rest, rad/s.
+        trial, splines, earth, gyro_delay, axes, rest_bias: as :func:`strapdown_drift`.
 
     Returns:
         ``(3,)`` rad/s, sensor frame; zeros when no two consecutive steps are usable.
