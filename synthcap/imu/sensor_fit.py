@@ -22,9 +22,11 @@ measurements of the real sensor and its surroundings, never from the filter's er
   gyro's over the movement phase;
 - the gyro's motion bias (:func:`fit_motion_bias`): how its bias in motion differs from its
   bias at rest (which the filters learn), read off the drift of its strapdown orientation
-  from the optical one over windows of the movement phase, not off the mean of its rate
-  residual: hand-held motion has a body-frame mean rate of degrees per second (a swing's
-  rectified coning), along which a rate-domain bias and the axes matrix trade off;
+  from the optical one over the whole movement phase (:func:`strapdown_drift`; in
+  independent windows the optical pose's own noise at their ends dominates), not off the
+  mean of its rate residual: hand-held motion has a body-frame mean rate of degrees per
+  second (a swing's rectified coning), along which a rate-domain bias and the axes matrix
+  trade off;
 - the room (:func:`fit_gradient`): the field's gradient along the optical positions;
 - magnetic disturbances (:func:`fit_carried_magnet`, :func:`fit_dipole`): a magnet carried
   with the sensor is a constant sensor-frame field over the stretch where the field's norm
