@@ -1,7 +1,7 @@
 """The per-frame PVH's fast paths on rendered takes (8 views 480 x 270, matte + 5 semantic
 groups; the two vision settings of ``scripts/bench_pvh.py``): the cell summary of
-:class:`~synthcap.vision.pvh_images.HullImages` by either path (one pass over sparse images,
-two over dense ones) equals a max-pool of the pixels; the centring's fixed grid culled in one
+:class:`~synthcap.vision.pvh_images.HullImages` by either path (the unsigned cell maxima in one
+pass on the CPU, torch's signed maxima and minima elsewhere) equals a max-pool of the pixels; the centring's fixed grid culled in one
 level equals the two-level culling and the direct engine; FrameHull equals the direct engine
 at its snapped centres."""
 
@@ -12,6 +12,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from synthcap.errors import InputFormatError
 from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 from synthcap.vision import pvh_images
 from synthcap.vision.frame_hull import FrameHull
@@ -51,9 +52,20 @@ def pooled(images: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def both_paths(images: np.ndarray) -> list[tuple[torch.Tensor, torch.Tensor] | None]:
-    """The summary of ``images (V, C, H, W)`` float32 by the one-pass and the two-pass path."""
-    bits = torch.as_tensor(images).view(torch.int32)
-    return [path(bits, 0x7F800000, 0x3F800000) for path in (pvh_images._sparse_cells, pvh_images._dense_cells)]
+    """The summary of ``images (V, C, H, W)`` (float32 or float64) by the CPU's one-pass path and
+    the signed path of other devices (run here on the CPU): None where it finds a bad pixel."""
+    t = torch.as_tensor(images)
+    kind, inf_bits, one_bits = pvh_images._BITS[t.dtype]
+    bits = t.view(kind)
+    out = []
+    for path in (pvh_images._unsigned_bands, pvh_images._signed_bands):
+        checked = path(bits, inf_bits)
+        if checked is None:
+            out.append(None)
+            continue
+        bands, top = checked
+        out.append((pvh_images._band_reduce(bands, torch.amax, 3) > 0, pvh_images._planes_of_ones(bits, top == one_bits, one_bits)))
+    return out
 
 
 def test_cell_summary_paths_equal_a_max_pool_on_rendered_frames(take):
@@ -69,22 +81,28 @@ def test_cell_summary_paths_equal_a_max_pool_on_rendered_frames(take):
         assert bool(HullImages([mattes, semantic]).ones().any())
 
 
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
 @pytest.mark.parametrize("shape", [(2, 3, 5, 7), (3, 2, 8, 16), (2, 2, 19, 21), (1, 4, 270, 480)])
-def test_cell_summary_paths_on_edge_shapes_and_bad_values(shape):
+def test_cell_summary_paths_on_edge_shapes_and_bad_values(shape, dtype):
     """Partial bands and cells at the bottom and right edges, images lower than one band, planes
     of ones; a negative, infinite or NaN pixel makes both paths give up (the exact check then
-    raises or accepts -0.0)."""
+    raises or accepts -0.0), in float32 and float64 (whose negative patterns exceed int64)."""
     rng = np.random.default_rng(sum(shape))
-    images = np.where(rng.random(shape) < 0.01, rng.random(shape), 0.0).astype(np.float32)
+    images = np.where(rng.random(shape) < 0.01, rng.random(shape), 0.0).astype(dtype)
     images[0, -1, -1, -1] = 0.5  # the last pixel of a partial cell
     images[-1, 0] = 1.0  # a plane of ones
     want = pooled(images)
     for got in both_paths(images):
         assert torch.equal(got[0], want[0]) and torch.equal(got[1], want[1])
-    for value in (-1e-9, -0.0, np.inf, np.nan):
+    for value in (-1e-9, -0.0, -2.0, np.inf, np.nan):
         bad = images.copy()
         bad[0, 0, shape[2] // 2, shape[3] // 2] = value
         assert both_paths(bad) == [None, None]
+    bad[0, 0, shape[2] // 2, shape[3] // 2] = -0.0
+    assert torch.equal(HullImages([bad]).occupied(), pooled(bad)[0])  # -0.0 accepted as 0 by the exact check
+    bad[-1, -1, -1, 0] = -1e-9
+    with pytest.raises(InputFormatError, match="channel"):
+        HullImages([bad])
 
 
 def test_centring_grid_in_one_level_equals_two_levels_and_the_direct_engine(take):

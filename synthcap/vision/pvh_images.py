@@ -9,18 +9,15 @@ addresses channel ``c`` as a ``(V, 1, H, W)`` view.
 Per frame and channel it computes, once, which cells of ``PIXEL_CELL x PIXEL_CELL`` pixels of
 each view hold a non-zero pixel (the hulls' culling tests, :mod:`synthcap.vision.pvh_lattice`)
 as an integral image, and it checks that every pixel is a finite non-negative number
-(probabilities). Both read the pixels' IEEE-754 bit patterns as signed integers, whose
-order is the values' order for finite values >= +0.0, above which lie +inf and NaN, while
-every negative number (sign bit set) is a negative integer: the integer cell maxima give the
-occupancy (> 0) and, with the integer minimum of the channel (one more pass, about half the
-cost of the maxima), the check (maxima below the pattern of +inf, minimum >= 0). Sparse
-images (at most :data:`SPARSE_BANDS` of the bands of ``PIXEL_CELL`` rows hold a non-zero
-pixel, judged on one row per band: the semantic channels of ``synthcap infer``'s takes) take
-one pass instead: the row maxima of the patterns read as *unsigned* integers, where every
-negative number lies above +inf, check the values, and only the bands holding a non-zero
-pixel are read again for their cells. A channel that fails the check gets the exact check
-on the values (which accepts ``-0.0``, as ``>= 0`` does, and then takes the cell maxima of
-the values themselves) or its error.
+(probabilities), both in one pass over the pixels: the cell maxima of the pixels' IEEE-754
+bit patterns read as *unsigned* integers, whose order is the values' order for finite values
+>= +0.0, above which lie +inf and NaN and, above those, every negative number (sign bit set).
+The patterns' maxima over bands of ``PIXEL_CELL`` rows (one pass) give the planes' maxima
+(at or above the pattern of +inf: a bad pixel), and, once checked, the cells' maxima (0: an
+empty cell) from the 8x smaller bands. (Devices other than the CPU take torch's signed
+maxima and minima instead: two passes.) A
+channel that fails the check gets the exact check on the values (which accepts ``-0.0``, as
+``>= 0`` does, and then takes the cell maxima of the values themselves) or its error.
 """
 
 from __future__ import annotations
@@ -34,9 +31,6 @@ from synthcap.errors import InputFormatError
 
 # Pixels per side of the cells whose occupancy the culling tests read.
 PIXEL_CELL = 8
-# Images with at most this share of bands of PIXEL_CELL rows holding a non-zero pixel are
-# summarised in one pass over the pixels (the sparse semantic channels), others in two.
-SPARSE_BANDS = 0.25
 # The integer type of a float's bit pattern and the pattern of +inf: for finite values >= +0.0
 # the patterns are the non-negative integers below it, ordered as the values.
 # (The patterns of 1.0 find the planes that are 1 everywhere.)
@@ -162,17 +156,18 @@ class HullImages:
 
     def _cells(self, g: int) -> tuple[torch.Tensor, torch.Tensor]:
         """Checked cell occupancy ``(V, C_g, hc, wc)`` of group ``g`` and its planes of ones
-        ``(V, C_g)``; by :func:`_sparse_cells` where few bands of ``PIXEL_CELL`` rows hold a
-        non-zero pixel (one row of each band looked at first), else by :func:`_dense_cells`."""
+        ``(V, C_g)``, from the maxima of its pixels' bit patterns over bands of
+        ``PIXEL_CELL`` rows (:func:`_checked_bands`: one pass over the pixels); a group holding
+        a negative, infinite or NaN pixel gets the exact check on the values."""
         group = self.groups[g]
         kind, inf_bits, one_bits = _BITS[group.dtype]
         bits = group.view(kind)
-        sparse = float((bits[:, :, ::PIXEL_CELL].amax(dim=3) != 0).float().mean()) <= SPARSE_BANDS
-        checked = (_sparse_cells if sparse else _dense_cells)(bits, inf_bits, one_bits)
+        checked = _checked_bands(bits, inf_bits)
         if checked is not None:
-            return checked
+            bands, top = checked
+            return _band_reduce(bands, torch.amax, 3) > 0, _planes_of_ones(bits, top == one_bits, one_bits)
         lo, hi = self._check(g)
-        return _cell_max(group, group.amax(dim=3)) > 0, (lo == 1) & (hi == 1)
+        return _band_reduce(_band_reduce(group, torch.amax, 2), torch.amax, 3) > 0, (lo == 1) & (hi == 1)
 
     def _check(self, g: int) -> tuple[torch.Tensor, torch.Tensor]:
         """Per plane ``(V, C_g)`` minimum and maximum of group ``g`` (InputFormatError if a value
@@ -188,53 +183,51 @@ class HullImages:
         return lo, hi
 
 
-def _dense_cells(bits: torch.Tensor, inf_bits: int, one_bits: int) -> tuple[torch.Tensor, torch.Tensor] | None:
-    """Cell occupancy ``(V, C, hc, wc)`` and planes of ones ``(V, C)`` of the pixels' bit patterns
-    ``bits (V, C, H, W)``, or None if a pixel is negative, infinite or NaN: the cells' maxima
-    (rows first: the reduction over a cell's rows runs along whole image rows), then the
-    planes' minima (two passes)."""
-    V, C, H, W = bits.shape
-    hc, full = -(-H // PIXEL_CELL), H // PIXEL_CELL * PIXEL_CELL
-    rows = bits[:, :, :full].reshape(V, C, full // PIXEL_CELL, PIXEL_CELL, W).amax(dim=3)
-    if full < H:
-        rows = torch.cat([rows, bits[:, :, full:].amax(dim=2, keepdim=True)], dim=2)
-    cells = _column_max(rows.reshape(V * C * hc, W)).reshape(V, C, hc, -1)
-    top, low = cells.amax(dim=(2, 3)), bits.amin(dim=(2, 3))
-    if int(top.max()) >= inf_bits or int(low.min()) < 0:
-        return None
-    return cells > 0, (top == one_bits) & (low == one_bits)
+def _checked_bands(bits: torch.Tensor, inf_bits: int) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """The maxima of the bit patterns ``bits (V, C, H, W)`` (the int32 / int64 view of float32 /
+    float64 pixels) over bands of ``PIXEL_CELL`` rows, ``(V, C, hc, W)`` (a partial last band at
+    the bottom), and over each plane, ``(V, C)``; None if a pixel is negative, infinite or NaN
+    (``inf_bits``: the pattern of +inf). One pass on the CPU (:func:`_unsigned_bands`), two
+    elsewhere (:func:`_signed_bands`)."""
+    return (_unsigned_bands if bits.device.type == "cpu" else _signed_bands)(bits, inf_bits)
 
 
-def _sparse_cells(bits: torch.Tensor, inf_bits: int, one_bits: int) -> tuple[torch.Tensor, torch.Tensor] | None:
-    """:func:`_dense_cells` in one pass over the pixels, for sparse images: the rows' maxima
-    as unsigned integers check the values, and only the bands of ``PIXEL_CELL`` rows holding
-    a non-zero pixel are read again (:func:`_cell_max`)."""
-    rows = _unsigned_row_maxima(bits)  # (V, C, H)
-    top = rows.amax(dim=2)  # per plane
+def _unsigned_bands(bits: torch.Tensor, inf_bits: int) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """:func:`_checked_bands` on the CPU in one pass: the patterns read as *unsigned* integers
+    (numpy), where every negative number lies above +inf and NaN, so a plane maximum below the
+    pattern of +inf checks the plane."""
+    unsigned = bits.numpy().view(np.uint32 if bits.dtype == torch.int32 else np.uint64)
+    V, C, H, W = unsigned.shape
+    whole = H // PIXEL_CELL
+    bands = np.empty((V, C, -(-H // PIXEL_CELL), W), unsigned.dtype)
+    unsigned[:, :, : whole * PIXEL_CELL].reshape(V, C, whole, PIXEL_CELL, W).max(axis=3, out=bands[:, :, :whole])
+    if whole < bands.shape[2]:
+        unsigned[:, :, whole * PIXEL_CELL :].max(axis=2, out=bands[:, :, whole])
+    top = bands.reshape(V, C, -1).max(axis=2)
     if int(top.max()) >= inf_bits:
         return None
-    return _cell_max(bits, rows) > 0, _planes_of_ones(bits, top == one_bits, one_bits)
+    # Checked: every pattern fits the signed type, whose order it keeps.
+    return torch.from_numpy(bands).view(bits.dtype), torch.from_numpy(top).view(bits.dtype)
 
 
-def _column_max(rows: torch.Tensor) -> torch.Tensor:
-    """``(N, W)`` rows -> ``(N, wc)`` maxima over ``PIXEL_CELL`` columns (a partial last cell
-    padded with zeros: no more than the maximum of a cell of checked patterns)."""
-    N, W = rows.shape
-    wc = -(-W // PIXEL_CELL)
-    return torch.nn.functional.pad(rows, (0, wc * PIXEL_CELL - W)).view(N, wc, PIXEL_CELL).amax(dim=2)
+def _signed_bands(bits: torch.Tensor, inf_bits: int) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """:func:`_checked_bands` by torch's signed reductions (any device): the band maxima, and
+    the minimum over the pixels (a second pass) for the negative numbers."""
+    bands, low = _band_reduce(bits, torch.amax, 2), bits.amin()
+    top = bands.amax(dim=(2, 3))
+    return (bands, top) if int(low) >= 0 and int(top.max()) < inf_bits else None
 
 
-def _unsigned_row_maxima(bits: torch.Tensor) -> torch.Tensor:
-    """Row maxima ``(V, C, H)`` int64 of the bit patterns ``bits (V, C, H, W)`` (the int32 /
-    int64 view of float32 / float64 pixels) read as unsigned integers: where every pixel of
-    the row is finite and >= +0.0, the pattern of its largest value; a row holding +inf or NaN
-    gets at least the pattern of +inf, one holding a negative number (sign bit set) more. One
-    pass checks the values and finds the occupied rows (numpy on the CPU, which reduces
-    unsigned integers; elsewhere a maximum and a minimum)."""
-    if bits.device.type == "cpu":
-        unsigned = bits.numpy().view(np.uint32 if bits.dtype == torch.int32 else np.uint64)
-        return torch.from_numpy(unsigned.max(axis=3).astype(np.int64))
-    return torch.where(bits.amin(dim=3) < 0, torch.iinfo(torch.int64).max, bits.amax(dim=3).long())
+def _band_reduce(x: torch.Tensor, reduce, axis: int) -> torch.Tensor:
+    """``reduce`` of ``x`` over bands of ``PIXEL_CELL`` along ``axis`` (a partial last band
+    reduced on its own)."""
+    n = x.shape[axis]
+    full = n // PIXEL_CELL * PIXEL_CELL
+    shape = (*x.shape[:axis], full // PIXEL_CELL, PIXEL_CELL, *x.shape[axis + 1 :])
+    bands = reduce(x.narrow(axis, 0, full).reshape(shape), dim=axis + 1)
+    if full < n:
+        bands = torch.cat([bands, reduce(x.narrow(axis, full, n - full), dim=axis, keepdim=True)], dim=axis)
+    return bands
 
 
 # Every SAMPLE_STEP-th row and column of a plane whose maximum is 1 is looked at first: a plane
@@ -250,26 +243,3 @@ def _planes_of_ones(bits: torch.Tensor, maximum_one: torch.Tensor, one_bits: int
     for v, c in torch.nonzero(ones).tolist():
         ones[v, c] = bool(bits[v, c].amin() == one_bits)
     return ones
-
-
-def _cell_max(images: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
-    """Maxima over the ``PIXEL_CELL x PIXEL_CELL`` pixel cells of ``(V, C, H, W)`` images
-    (partial cells at the right and bottom edges), given their row maxima ``rows (V, C, H)``:
-    ``(V, C, hc, wc)``. A band of ``PIXEL_CELL`` rows whose row maxima are all at most 0 gives
-    its cells that maximum without reading its pixels again (most bands of the sparse semantic
-    channels); the others are reduced over their rows, then over their columns."""
-    V, C, H, W = images.shape
-    hc, wc = -(-H // PIXEL_CELL), -(-W // PIXEL_CELL)
-    band_top = torch.nn.functional.pad(rows, (0, hc * PIXEL_CELL - H), value=-1).reshape(V, C, hc, PIXEL_CELL).amax(dim=3)
-    out = band_top[..., None].expand(V, C, hc, wc).clone()
-    busy = torch.nonzero(band_top.reshape(-1) > 0).flatten()  # bands (v, c, b), flat
-    flat = images.contiguous().view(V * C * H, W)
-    cells = out.view(V * C * hc, wc)
-    # Whole bands, then the partial last band of each plane (H % PIXEL_CELL rows).
-    for bands, height in ((busy[busy % hc < H // PIXEL_CELL], PIXEL_CELL), (busy[busy % hc == H // PIXEL_CELL], H % PIXEL_CELL)):
-        if height and len(bands):
-            # Windows of ``height`` rows starting at any row of ``flat`` (a view, no copy).
-            windows = flat.as_strided((V * C * H - height + 1, height * W), (W, 1))
-            cols = windows.index_select(0, bands // hc * H + bands % hc * PIXEL_CELL).view(-1, height, W).amax(dim=1)
-            cells.index_copy_(0, bands, _column_max(cols).to(cells.dtype))
-    return out
