@@ -9,15 +9,14 @@ addresses channel ``c`` as a ``(V, 1, H, W)`` view.
 Per frame and channel it computes, once, which cells of ``PIXEL_CELL x PIXEL_CELL`` pixels of
 each view hold a non-zero pixel (the hulls' culling tests, :mod:`synthcap.vision.pvh_lattice`)
 as an integral image, and it checks that every pixel is a finite non-negative number
-(probabilities), both in one pass over the pixels: the cell maxima of the pixels' IEEE-754
-bit patterns read as *unsigned* integers, whose order is the values' order for finite values
->= +0.0, above which lie +inf and NaN and, above those, every negative number (sign bit set).
-The patterns' maxima over bands of ``PIXEL_CELL`` rows (one pass) give the planes' maxima
-(at or above the pattern of +inf: a bad pixel), and, once checked, the cells' maxima (0: an
-empty cell) from the 8x smaller bands. (Devices other than the CPU take torch's signed
-maxima and minima instead: two passes.) A
-channel that fails the check gets the exact check on the values (which accepts ``-0.0``, as
-``>= 0`` does, and then takes the cell maxima of the values themselves) or its error.
+(probabilities), both in one pass over the pixels. The pixels' IEEE-754 bit patterns read as
+*unsigned* integers keep the values' order for finite values >= +0.0, above which lie +inf
+and NaN and, above those, every negative number (sign bit set): their maxima over bands of
+``PIXEL_CELL`` rows give the planes' maxima (at or above the pattern of +inf: a bad pixel)
+and, once checked, the cells' maxima (0: an empty cell) from the 8x smaller bands. (Devices
+other than the CPU take torch's signed maxima and minima instead: two passes.) A channel
+that fails the check gets the exact check on the values (which accepts ``-0.0``, as ``>= 0``
+does, and then takes the cell maxima of the values themselves) or its error.
 """
 
 from __future__ import annotations
