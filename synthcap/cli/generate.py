@@ -27,6 +27,11 @@ def add_generate_parser(subparsers: argparse._SubParsersAction) -> argparse.Argu
     p.add_argument("--strict", action="store_true", help="stop at the first take whose motion fails to import")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--contact-sheets", action="store_true", help="also write <take>.png contact sheets")
+    p.add_argument("--imu-from", type=Path, default=None, metavar="DONOR_DIR",
+                   help="a folder of takes of the same config but for the [imu] settings: a take whose namesake there "
+                   "differs only in its IMU preset (by its recorded spec and inputs) is made from it, its renders, mattes, "
+                   "detections and PVH copied and its IMUs simulated anew (the same file, in seconds); the others are "
+                   "made in full and the summary says why")
     p.add_argument("--ray", nargs="?", const="local", default=None, metavar="auto|ADDRESS",
                    help="spread the takes over Ray tasks (one shard each, --workers CPUs): a local Ray instance "
                    "(--ray alone), the cluster this machine joined (auto) or one at ADDRESS; the output folder must "

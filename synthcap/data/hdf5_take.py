@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import json
 import os
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Sequence
@@ -340,6 +341,92 @@ def write_take(path: str | Path, take, progress=None) -> Path:
         return writer.commit()
 
 
+# Root datasets a take copy takes from its donor as stored (its compressed chunks as they are).
+COPIED_ARRAYS = (*IMAGE_ARRAYS, "pvh", "pvh_centres")
+_DONOR_GROUPS = ("joints", "joint_orientations", "imu", PERFORMER_GROUP)  # rewritten from the donor's values
+
+
+def write_take_copy(donor: str | Path, path: str | Path, info: TakeInfo, imu: dict[str, np.ndarray]) -> Path:
+    """Write a take atomically that is the ``donor`` take file but for its attributes and IMUs.
+
+    The per-frame image arrays (:data:`COPIED_ARRAYS`: mattes, semantic, rgb, labels, pvh,
+    pvh_centres) are copied chunk by chunk as stored (each chunk's deflate stream checked:
+    it must inflate to a whole chunk), with their attributes; joints and joint orientations
+    are rewritten from the donor's values; the root attributes, the performer group and the
+    IMU calibration come from ``info``, the ``imu/*`` arrays from ``imu``. A take written so
+    equals, dataset by dataset and attribute by attribute, the take :func:`write_take` writes
+    from the same image data, ``info`` and ``imu``.
+
+    Args:
+        donor: a complete take file.
+        path: the ``.h5`` file to write (a ``.partial`` file renamed when complete).
+        info: the new take's :class:`~synthcap.data.sample.TakeInfo` (its views must be the donor's).
+        imu: the new IMU arrays, as :meth:`TakeWriter.write_arrays` takes them.
+
+    Returns:
+        The final path.
+
+    Raises:
+        TakeFileError: the donor is not a complete take file, is damaged (a chunk that does
+            not inflate, a chunk missing), holds a dataset a copy does not know, or is laid
+            out otherwise than this writer lays a take out; nothing is left at ``path``.
+    """
+    donor = Path(donor)
+    check_take_file(donor)
+    with h5py.File(donor, "r") as src:
+        try:
+            unknown = sorted(set(src) - set(COPIED_ARRAYS) - set(_DONOR_GROUPS))
+            num_frames, num_views = int(src.attrs["num_frames"]), int(src.attrs["num_views"])
+            joints = src["joints"][()]
+            frames = src["joint_orientations"][()] if "joint_orientations" in src else None
+        except _DAMAGE as exc:
+            raise _damaged(donor, exc) from None
+        if unknown:
+            raise TakeFileError(f"holds {', '.join(unknown)}, which a take copy does not know", donor)
+        if num_views != info.num_views:
+            raise TakeFileError(f"has {num_views} views, the take to write {info.num_views}", donor)
+        shapes = {n: src[n].shape[1:] for n in IMAGE_ARRAYS if n in src}
+        extra = {n: (src[n].shape[1:], src[n].dtype) for n in ("pvh", "pvh_centres") if n in src}
+        with TakeWriter(path, info, num_frames, shapes, extra) as writer:
+            for name, ds in writer.datasets.items():
+                _copy_chunks(src[name], ds, donor)
+                for key, value in src[name].attrs.items():
+                    ds.attrs[key] = value
+            writer.write_arrays(joints, imu, frames)
+            return writer.commit()
+
+
+def _copy_chunks(src: h5py.Dataset, dst: h5py.Dataset, donor: Path) -> None:
+    """Copy every stored chunk of ``src`` into ``dst`` (same shape and layout) without
+    re-encoding it; TakeFileError naming ``donor`` unless each one inflates to a whole chunk."""
+    where = f"dataset {src.name}"
+    if src.shape != dst.shape or src.dtype != dst.dtype:
+        raise TakeFileError(f"{where} is {src.shape} {src.dtype}, the take to write has {dst.shape} {dst.dtype}", donor)
+    if dst.chunks is None:  # a take with no views: nothing stored
+        return
+    layout = lambda d: (d.chunks, d.compression, d.compression_opts, d.shuffle, d.fletcher32, d.scaleoffset)  # noqa: E731
+    if layout(src) != layout(dst):
+        raise TakeFileError(f"{where} is laid out as {layout(src)} (chunks, filters), this writer as {layout(dst)}", donor)
+    chunk_bytes = int(np.prod(dst.chunks)) * dst.dtype.itemsize
+    expected = int(np.prod([-(-n // c) for n, c in zip(dst.shape, dst.chunks)]))
+    try:
+        count = src.id.get_num_chunks()
+        if count != expected:
+            raise TakeFileError(f"{where} stores {count} chunks of {expected}", donor)
+        for i in range(count):
+            offset = src.id.get_chunk_info(i).chunk_offset
+            mask, data = src.id.read_direct_chunk(offset)
+            if mask != 0 or len(zlib.decompress(data)) != chunk_bytes:
+                raise TakeFileError(f"{where}: the chunk at {offset} does not inflate to {chunk_bytes} bytes", donor)
+            dst.id.write_direct_chunk(offset, data)
+    except TakeFileError:
+        raise
+    except zlib.error as exc:
+        raise TakeFileError(f"{where}: a chunk does not inflate ({exc})", donor) from None
+    except (OSError, ValueError, RuntimeError) as exc:
+        raise _damaged(donor, exc, f"{where} of take file") from None
+
+
 def _chain(first: Sample, rest: Iterator[Sample]) -> Iterator[Sample]:
     yield first
     yield from rest
@@ -610,6 +697,24 @@ def take_spec_of(path: str | Path) -> dict[str, Any] | None:
             return None
         try:
             return json.loads(f.attrs["spec"])
+        except _DAMAGE as exc:
+            raise _damaged(path, exc) from None
+
+
+def take_info_of(path: str | Path) -> TakeInfo:
+    """The :class:`~synthcap.data.sample.TakeInfo` of the take file ``path`` (its performer's
+    motion included), without its per-frame data.
+
+    Raises:
+        TakeFileError: not a complete take file, or its attributes are damaged.
+    """
+    path = Path(path)
+    check_take_file(path)
+    with h5py.File(path, "r") as f:
+        try:
+            return _info(f)
+        except TakeFileError:
+            raise
         except _DAMAGE as exc:
             raise _damaged(path, exc) from None
 

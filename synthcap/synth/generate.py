@@ -19,6 +19,14 @@ lists every complete take there (``takes``) and the takes that failed (``failed`
 motion, error); it is written atomically (temporary file + rename) at the start, after each
 take and at the end (then rebuilt from every complete take there, all shards), so a run
 killed at any moment leaves an index of what it finished.
+
+With ``imu_from`` (``--imu-from DONOR_DIR``), a take to make whose namesake in that folder is a
+complete take of the same spec and inputs but for the IMU settings
+(:func:`~synthcap.synth.imu_donor.donor_problem`) is made from it: its renders, mattes,
+detections and PVH copied, its IMUs simulated anew (:mod:`synthcap.synth.imu_donor`; the same
+file a full synthesis writes). A take with no usable donor (none of that name, another seed or
+body, a damaged file) is made in full; the summary counts the reused takes and says why each
+other one had no donor.
 """
 
 from __future__ import annotations
@@ -40,10 +48,11 @@ from typing import Any
 import h5py
 from tqdm import tqdm
 
-from synthcap.data.hdf5_take import INDEX_FILE, is_complete, stale_partials, take_inputs_of, write_take
+from synthcap.data.hdf5_take import INDEX_FILE, TakeFileError, is_complete, stale_partials, take_inputs_of, write_take
 from synthcap.data.provenance import changed_inputs
 from synthcap.errors import SynthcapError
 from synthcap.synth.generate_config import GenerateConfig, plan_takes, shard_takes
+from synthcap.synth.imu_donor import donor_problem, make_take_from_donor
 from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer, input_record
 from synthcap.text_output import write_text_atomic
 
@@ -60,13 +69,18 @@ def default_workers() -> int:
 class GenerateSummary:
     """What a run did. ``failed``: ``(take name, motion source, error)`` of skipped takes;
     ``remade``: ``(take name, what changed)`` of complete takes made again because their
-    inputs changed (:func:`~synthcap.data.provenance.changed_inputs` lines)."""
+    inputs changed (:func:`~synthcap.data.provenance.changed_inputs` lines); with a donor
+    folder (``imu_from``), ``reused``: the takes written from their donor there (IMUs
+    simulated anew), ``no_donor``: ``(take name, why)`` of the takes made in full instead."""
 
     planned: int = 0
     written: list[str] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)
     failed: list[tuple[str, str, str]] = field(default_factory=list)
     remade: list[tuple[str, tuple[str, ...]]] = field(default_factory=list)
+    reused: list[str] = field(default_factory=list)
+    no_donor: list[tuple[str, str]] = field(default_factory=list)
+    imu_from: str = ""
     frames: int = 0
     bytes: int = 0
     seconds: float = 0.0
@@ -97,9 +111,18 @@ class GenerateSummary:
         for name, changes in self.remade:
             by_change.setdefault(changes, []).append(name)
         for changes, names in by_change.items():
-            shown = ", ".join(names[:5]) + (f", ... ({len(names)} takes)" if len(names) > 5 else "")
-            out.append(f"remade      {shown}: inputs changed: {'; '.join(changes)}")
+            out.append(f"remade      {_names(names)}: inputs changed: {'; '.join(changes)}")
+        if self.imu_from:
+            out.append(f"reused      {len(self.reused)} of {len(self.written)} takes written from their donor in "
+                       f"{self.imu_from} (renders, mattes, detections, PVH copied; IMUs simulated anew), "
+                       f"{len(self.no_donor)} made in full")
+        for name, why in self.no_donor:
+            out.append(f"no donor    {name}: {why}")
         return out
+
+
+def _names(names: list[str]) -> str:
+    return ", ".join(names[:5]) + (f", ... ({len(names)} takes)" if len(names) > 5 else "")
 
 
 # ---------------------------------------------------------------------- worker side
@@ -124,22 +147,40 @@ def _init_worker(progress_queue: Any) -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def make_take(spec_dict: dict[str, Any], path: str) -> dict[str, Any]:
+def make_take(spec_dict: dict[str, Any], path: str, donor: str | None = None) -> dict[str, Any]:
     """Synthesise one take and write it to ``path`` (runs in a worker).
 
     Args:
         spec_dict: the take's ``TakeSpec.to_dict()``.
         path: the take file to write (stale ``.partial`` files of it are removed first).
+        donor: a take file of the same spec but for the IMU settings (checked by
+            :func:`~synthcap.synth.imu_donor.donor_problem`): the take is made from it
+            (:func:`~synthcap.synth.imu_donor.make_take_from_donor`), or in full when the
+            donor turns out damaged.
 
     Returns:
         ``{"name", "path", "frames", "bytes", "seconds", "setup_cpu", "frames_cpu"}`` (times
-        in s), or ``{"name", "motion", "error"}`` when building the synthesizer raises a
+        in s; with ``donor`` also ``"donor"``: True when made from it, else ``"donor_error"``:
+        why not), or ``{"name", "motion", "error"}`` when building the synthesizer raises a
         SynthcapError (e.g. the motion does not import).
     """
     spec = TakeSpec.from_dict(spec_dict)
     for stale in stale_partials(Path(path)):
         stale.unlink(missing_ok=True)
     start, cpu0 = time.perf_counter(), time.process_time()
+    note: dict[str, Any] = {}
+    if donor is not None:
+        frames: list[int] = []
+        try:
+            out = make_take_from_donor(spec, donor, path, progress=frames.append)
+        except TakeFileError as exc:
+            note = {"donor_error": str(exc)}
+        else:
+            _report(("start", spec.name, frames[0]))
+            _report(("frames", frames[0]))
+            return {"name": spec.name, "path": str(out), "frames": frames[0], "bytes": out.stat().st_size,
+                    "seconds": time.perf_counter() - start, "setup_cpu": 0.0, "frames_cpu": time.process_time() - cpu0,
+                    "donor": True}
     try:
         synth = TakeSynthesizer(spec)
     except SynthcapError as exc:
@@ -151,8 +192,7 @@ def make_take(spec_dict: dict[str, Any], path: str) -> dict[str, Any]:
         frames = synth.num_frames
     return {"name": spec.name, "path": str(out), "frames": frames, "bytes": out.stat().st_size,
             "seconds": time.perf_counter() - start,
-            "setup_cpu": cpu1 - cpu0, "frames_cpu": time.process_time() - cpu1}
-
+            "setup_cpu": cpu1 - cpu0, "frames_cpu": time.process_time() - cpu1, **note}
 
 def _report(message: tuple) -> None:
     if _progress is not None:
@@ -237,6 +277,7 @@ def generate(
     bar: Any = None,
     desc: str = "",
     in_process: bool = False,
+    imu_from: str | Path | None = None,
 ) -> GenerateSummary:
     """Make this shard's missing takes of ``config`` (see the module doc).
 
@@ -254,6 +295,8 @@ def generate(
         in_process: make the takes one after the other in this process instead of a pool of
             ``workers`` (for a caller that is itself a one-CPU worker process, e.g. a sweep's
             job: a pool's start-up of a fresh interpreter per worker costs more than a small take).
+        imu_from: a folder of donor takes (matched by take name): a take to make that differs
+            from its donor only in the IMU settings is made from it (see the module doc).
 
     Returns:
         The :class:`GenerateSummary` of the run.
@@ -277,15 +320,16 @@ def generate(
         if changes is not None:
             summary.remade.append((spec.name, changes))
         todo.append(spec)
+    donors = _donors(todo, Path(imu_from), summary, assets) if imu_from is not None else {}
     index = TakeIndex(out, {s.name for s in todo})
     bars = _Progress(len(mine), progress, bar, desc)
     for _ in summary.skipped:
         bars.take_done()
     try:
         if todo and in_process:
-            _run_here(todo, out, strict, summary, bars, index)
+            _run_here(todo, donors, out, strict, summary, bars, index)
         elif todo:
-            _run_pool(todo, out, workers or default_workers(), strict, summary, bars, index)
+            _run_pool(todo, donors, out, workers or default_workers(), strict, summary, bars, index)
     finally:
         bars.close()
         index.rebuild()
@@ -293,15 +337,34 @@ def generate(
     return summary
 
 
-def _run_pool(todo: list[TakeSpec], out: Path, workers: int, strict: bool, summary: GenerateSummary, bars: _Progress,
-              index: "TakeIndex") -> None:
+def _donors(todo: list[TakeSpec], folder: Path, summary: GenerateSummary, assets: dict) -> dict[str, str]:
+    """Take name -> donor file of the ``todo`` takes with a usable donor in ``folder`` (same
+    name); the others go to ``summary.no_donor`` with the reason."""
+    summary.imu_from = str(folder)
+    donors = {}
+    for spec in todo:
+        donor = folder / take_path(folder, spec).name
+        try:
+            problem = donor_problem(donor, input_record(spec, cache=assets))
+        except SynthcapError as exc:  # the take's own inputs do not resolve: making it reports why
+            problem = f"{type(exc).__name__}: {exc}"
+        if problem is None:
+            donors[spec.name] = str(donor)
+        else:
+            summary.no_donor.append((spec.name, problem))
+    return donors
+
+
+def _run_pool(todo: list[TakeSpec], donors: dict[str, str], out: Path, workers: int, strict: bool,
+              summary: GenerateSummary, bars: _Progress, index: "TakeIndex") -> None:
     ctx = mp.get_context("spawn")
     progress_queue = ctx.Queue()
     old_gl = os.environ.get("MUJOCO_GL")
     os.environ["MUJOCO_GL"] = old_gl or "egl"
     pool = ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx, initializer=_init_worker, initargs=(progress_queue,))
     try:
-        pending: dict[Future, TakeSpec] = {pool.submit(make_take, s.to_dict(), str(take_path(out, s))): s for s in todo}
+        pending: dict[Future, TakeSpec] = {pool.submit(make_take, s.to_dict(), str(take_path(out, s)), donors.get(s.name)): s
+                                           for s in todo}
         while pending:
             done, _ = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
             _drain(progress_queue, bars)
@@ -334,13 +397,14 @@ class _Direct:
         self.bars.handle(message)
 
 
-def _run_here(todo: list[TakeSpec], out: Path, strict: bool, summary: GenerateSummary, bars: _Progress,
-              index: "TakeIndex") -> None:
+def _run_here(todo: list[TakeSpec], donors: dict[str, str], out: Path, strict: bool, summary: GenerateSummary,
+              bars: _Progress, index: "TakeIndex") -> None:
     global _progress
     old, _progress = _progress, _Direct(bars)
     try:
         for spec in todo:
-            _record(make_take(spec.to_dict(), str(take_path(out, spec))), spec, strict, summary, index)
+            _record(make_take(spec.to_dict(), str(take_path(out, spec)), donors.get(spec.name)), spec, strict, summary,
+                    index)
             bars.take_done()
     finally:
         _progress = old
@@ -365,6 +429,10 @@ def _record(result: dict[str, Any], spec: TakeSpec, strict: bool, summary: Gener
         return
     index.add(Path(result["path"]))
     summary.written.append(result["name"])
+    if result.get("donor"):
+        summary.reused.append(result["name"])
+    if "donor_error" in result:
+        summary.no_donor.append((result["name"], result["donor_error"]))
     summary.frames += result["frames"]
     summary.bytes += result["bytes"]
     summary.setup_cpu += result["setup_cpu"]

@@ -28,6 +28,8 @@ def run_generate(args: argparse.Namespace) -> int:
     from synthcap.synth.generate_config import load_config, parse_shard
 
     config = load_config(args.config)
+    if args.imu_from is not None and not args.imu_from.is_dir():
+        raise SynthcapError(f"--imu-from {args.imu_from}: no such folder of donor takes")
     shard = parse_shard(args.shard)
     if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
         raise SynthcapError(f"--workers must lie in [1, {MAX_WORKERS}], got {args.workers}")
@@ -39,9 +41,11 @@ def run_generate(args: argparse.Namespace) -> int:
 
         engine = Engine(address=None if args.ray == "local" else args.ray)
         summary = generate_with_engine(config, args.out if args.out is not None else config.output.dir, engine,
-                                       args.ray_shards, args.workers or 1, args.strict, not args.no_progress)
+                                       args.ray_shards, args.workers or 1, args.strict, not args.no_progress,
+                                       imu_from=args.imu_from)
     else:
-        summary = generate(config, args.out, args.workers, shard, args.strict, not args.no_progress)
+        summary = generate(config, args.out, args.workers, shard, args.strict, not args.no_progress,
+                           imu_from=args.imu_from)
     out = Path(args.out if args.out is not None else config.output.dir)
     for line in summary.lines():
         print(line)

@@ -19,7 +19,8 @@ from synthcap.job_engine import progress_bar, ray_bar_class
 from synthcap.synth.generate import GenerateSummary, generate, write_index
 
 
-def make_shard(config, out: str, shard: tuple[int, int], workers: int, strict: bool, ray_bars: bool) -> dict[str, Any]:
+def make_shard(config, out: str, shard: tuple[int, int], workers: int, strict: bool, ray_bars: bool,
+               imu_from: str | None = None) -> dict[str, Any]:
     """Generate shard ``(i, N)`` of ``config`` into ``out`` (a job).
 
     Args:
@@ -29,20 +30,22 @@ def make_shard(config, out: str, shard: tuple[int, int], workers: int, strict: b
         workers: the shard's worker processes (1: in this process).
         strict: stop at the first failed take.
         ray_bars: show Ray's progress bar.
+        imu_from: a folder of donor takes (:func:`~synthcap.synth.generate.generate`'s ``imu_from``).
 
     Returns:
         The :class:`~synthcap.synth.generate.GenerateSummary` fields as a dict (all but
         ``seconds``).
     """
     summary = generate(config, out, workers, shard, strict, progress=ray_bars, bar=ray_bar_class() if ray_bars else None,
-                       desc=f"shard {shard[0]}/{shard[1]}: ", in_process=workers == 1)
+                       desc=f"shard {shard[0]}/{shard[1]}: ", in_process=workers == 1, imu_from=imu_from)
     return {"planned": summary.planned, "written": summary.written, "skipped": summary.skipped,
             "failed": summary.failed, "frames": summary.frames, "bytes": summary.bytes,
-            "setup_cpu": summary.setup_cpu, "frames_cpu": summary.frames_cpu, "remade": summary.remade}
+            "setup_cpu": summary.setup_cpu, "frames_cpu": summary.frames_cpu, "remade": summary.remade,
+            "reused": summary.reused, "no_donor": summary.no_donor}
 
 
 def generate_with_engine(config, out: str | Path, engine, shards: int | None = None, workers: int = 1,
-                         strict: bool = False, progress: bool = True):
+                         strict: bool = False, progress: bool = True, imu_from: str | Path | None = None):
     """Every take of ``config`` made by ``shards`` jobs of ``workers`` CPUs on ``engine``
     (default: as many shards as the engine's CPUs hold).
 
@@ -54,6 +57,7 @@ def generate_with_engine(config, out: str | Path, engine, shards: int | None = N
         workers: worker processes per shard.
         strict: stop at the first failed take.
         progress: show the bar over the shards.
+        imu_from: a folder of donor takes (:func:`~synthcap.synth.generate.generate`'s ``imu_from``).
 
     Returns:
         The :class:`~synthcap.synth.generate.GenerateSummary` of them all.
@@ -67,16 +71,16 @@ def generate_with_engine(config, out: str | Path, engine, shards: int | None = N
     start = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    summary = GenerateSummary()
+    summary = GenerateSummary(imu_from="" if imu_from is None else str(imu_from))
     with engine:
         n = shards or max(1, engine.cpus // workers)
         for i in range(n):
             engine.submit(f"shard {i}/{n}", make_shard, config, str(out), (i, n), workers, strict, engine.uses_ray,
-                          cpus=workers)
+                          None if imu_from is None else str(imu_from), cpus=workers)
         bar = progress_bar(n, "shards", engine.uses_ray, progress)
         for _, part in engine.as_completed():
             summary.planned += part["planned"]
-            for key in ("written", "skipped", "failed", "remade"):
+            for key in ("written", "skipped", "failed", "remade", "reused", "no_donor"):
                 getattr(summary, key).extend(part[key])
             for key in ("frames", "bytes", "setup_cpu", "frames_cpu"):
                 setattr(summary, key, getattr(summary, key) + part[key])

@@ -48,7 +48,7 @@ from synthcap.cameras.rigs import random_rig, read_rig
 from synthcap.data.provenance import inputs_digest
 from synthcap.data.sample import Sample, TakeInfo
 from synthcap.errors import ConfigError
-from synthcap.imu.readings import ImuCalibration
+from synthcap.imu.readings import ImuCalibration, ImuReadings
 from synthcap.imu.simulate import simulate_take_imus
 from synthcap.motion.joint_sets import TC17, TC21
 from synthcap.motion.placement import fit_motion
@@ -325,6 +325,71 @@ def input_record(spec: TakeSpec, inputs: TakeInputs | None = None, cache: dict |
             "spec": spec.to_dict(), "synthesis_version": SYNTHESIS_VERSION}
 
 
+# What a take records that its IMU settings decide (besides the imu/* arrays, the spec and the
+# inputs record): a take remade from a donor with other IMU settings replaces exactly these.
+IMU_ATTRS = ("skeleton_estimate",)
+PROVENANCE_ATTRS = ("spec", "seed", "synthesis_version", "inputs", "inputs_digest")
+
+
+@dataclass(frozen=True)
+class TakeImus:
+    """The simulated IMUs of one take (:func:`simulate_imus`).
+
+    Attributes:
+        readings: the :class:`~synthcap.imu.readings.ImuReadings` of the whole prefixed take
+            (the calibration T-pose and blend, then the motion), 60 Hz.
+        prefix: frames of the T-pose prefix (frame ``prefix + t`` of ``readings`` is take frame ``t``).
+    """
+
+    readings: ImuReadings
+    prefix: int
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The take's IMU arrays, prefix dropped: ``orientation (T, S, 4)`` wxyz, ``acceleration``,
+        ``gyro``, ``magnetometer (T, S, 3)``, ``valid (T, S)``."""
+        r, p = self.readings, self.prefix
+        return {"orientation": r.orientation[p:], "acceleration": r.acceleration[p:], "gyro": r.gyro[p:],
+                "magnetometer": r.magnetometer[p:], "valid": r.valid[p:]}
+
+    def info_fields(self) -> dict[str, Any]:
+        """The :class:`~synthcap.data.sample.TakeInfo` fields the IMUs decide: ``imu_names`` and
+        ``imu_calibration`` (the T-pose estimate; None when uncalibrated)."""
+        calib = self.readings.calibration
+        return {"imu_names": tuple(self.readings.names),
+                "imu_calibration": None if calib is None else ImuCalibration(calib.ref.copy(), calib.bone.copy())}
+
+    def attrs(self) -> dict[str, Any]:
+        """The take attributes the IMUs decide (:data:`IMU_ATTRS`): ``skeleton_estimate``
+        (``{"bone_scale": 21 floats}``, estimated / true bone length) when the preset estimates one."""
+        scale = self.readings.bone_scale
+        return {} if scale is None else {"skeleton_estimate": {"bone_scale": [float(v) for v in scale]}}
+
+
+def simulate_imus(spec: TakeSpec, motion: Motion, inputs: TakeInputs) -> TakeImus:
+    """The take's 13 IMUs, simulated over its calibration T-pose and ``motion`` with the seed its
+    ``imu`` stream draws (:func:`~synthcap.imu.simulate.simulate_take_imus`).
+
+    Args:
+        spec: the take (its seed).
+        motion: its motion (:func:`load_take_motion`).
+        inputs: its loaded assets (``inputs.imu``: the IMU error model).
+
+    Returns:
+        The :class:`TakeImus`.
+    """
+    seed = int(take_rngs(spec.seed)["imu"].integers(2**31))
+    readings, full = simulate_take_imus(motion, inputs.imu, seed, TPOSE_SECONDS, TPOSE_BLEND_SECONDS)
+    return TakeImus(readings, full.num_frames - motion.num_frames)
+
+
+def provenance_attrs(spec: TakeSpec, inputs: TakeInputs) -> dict[str, Any]:
+    """The take attributes of what made it (:data:`PROVENANCE_ATTRS`): the spec, its seed, the
+    synthesis version and the :func:`input_record`'s tables and digest."""
+    record = input_record(spec, inputs)
+    return {"spec": spec.to_dict(), "seed": spec.seed, "synthesis_version": SYNTHESIS_VERSION,
+            "inputs": record["inputs"], "inputs_digest": record["inputs_digest"]}
+
+
 def capture_area(rig: str) -> tuple[tuple[float, float], tuple[float, float]]:
     """Horizontal ``(centre, size)`` (world x, y, metres) where a performer is seen and found.
 
@@ -412,9 +477,8 @@ class TakeSynthesizer:
         motion = load_take_motion(spec)
         self.motion = motion
         self.joints = tc21_positions(motion)
-        self.readings, full = simulate_take_imus(motion, self.inputs.imu, int(take_rngs(spec.seed)["imu"].integers(2**31)),
-                                                 TPOSE_SECONDS, TPOSE_BLEND_SECONDS)
-        self._prefix = full.num_frames - motion.num_frames
+        self.imus = simulate_imus(spec, motion, self.inputs)
+        self.readings, self._prefix = self.imus.readings, self.imus.prefix
         self.scene, self.qpos = build_take_scene(spec, motion, self.inputs)
         self._data = mujoco.MjData(self.scene.model)
         self.renderer = MultiViewRenderer(self.scene.model, self.scene.cameras, self.scene.geom_labels,
@@ -437,25 +501,19 @@ class TakeSynthesizer:
         return tuple(channels)
 
     def _take_info(self) -> TakeInfo:
-        r = self.readings
-        calib = r.calibration
-        record = input_record(self.spec, self.inputs)
         return TakeInfo(
             name=self.spec.name,
             source="synthetic",
             fps=float(self.motion.fps),
             cameras=tuple(self.scene.cameras),
-            imu_names=tuple(r.names),
-            imu_calibration=None if calib is None else ImuCalibration(calib.ref.copy(), calib.bone.copy()),
             semantic_channels=self._vision.channel_names,
             motion_type=motion_type(self.spec.motion),
             subject=self.spec.body,
-            attrs={"spec": self.spec.to_dict(), "seed": self.spec.seed, "synthesis_version": SYNTHESIS_VERSION,
-                   "segment_names": list(self.scene.segment_names), "motion_name": self.motion.name,
+            attrs={"segment_names": list(self.scene.segment_names), "motion_name": self.motion.name,
                    "props": self._props, "performer": performer_record(self.spec, self.motion),
-                   "inputs": record["inputs"], "inputs_digest": record["inputs_digest"],
-                   **({} if r.bone_scale is None else {"skeleton_estimate": {"bone_scale": [float(v) for v in r.bone_scale]}})},
+                   **provenance_attrs(self.spec, self.inputs), **self.imus.attrs()},
             performer=self.motion,
+            **self.imus.info_fields(),
         )
 
     # ------------------------------------------------------------------ frames
@@ -528,9 +586,7 @@ class TakeSynthesizer:
 
     def imu_arrays(self) -> dict[str, np.ndarray]:
         """The take's IMU arrays (T-pose prefix dropped): orientation, acceleration, gyro, magnetometer, valid."""
-        r, p = self.readings, self._prefix
-        return {"orientation": r.orientation[p:], "acceleration": r.acceleration[p:], "gyro": r.gyro[p:],
-                "magnetometer": r.magnetometer[p:], "valid": r.valid[p:]}
+        return self.imus.arrays()
 
     def close(self) -> None:
         """Release the renderer (safe to call twice)."""
@@ -633,5 +689,6 @@ class _Vision:
                                                  missing=self.spec.semantic_missing)
 
 
-__all__ = ["RANDOM_RIG", "SYNTHESIS_VERSION", "TakeSpec", "TakeSynthesizer", "build_take_scene", "capture_area",
-           "input_record", "load_take_motion", "motion_type", "performer_record", "take_props", "tc21_positions"]
+__all__ = ["IMU_ATTRS", "PROVENANCE_ATTRS", "RANDOM_RIG", "SYNTHESIS_VERSION", "TakeImus", "TakeSpec", "TakeSynthesizer",
+           "build_take_scene", "capture_area", "input_record", "load_take_motion", "motion_type", "performer_record",
+           "provenance_attrs", "simulate_imus", "take_props", "tc21_positions"]
