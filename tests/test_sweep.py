@@ -102,8 +102,9 @@ GRID = [{"name": "imu_drift", "values": [1, 8]}, {"name": "lookback", "values": 
 def swept(base, local_ray, tmp_path_factory) -> dict:
     out = tmp_path_factory.mktemp("sweep")
     spec = spec_from_dict(_spec(base, GRID), str(base["root"] / "spec.toml"))
-    run = run_sweep(spec, out, Engine(), progress=False, log=lambda line: None)
-    return {"spec": spec, "out": out, "run": run}
+    lines: list[str] = []
+    run = run_sweep(spec, out, Engine(), progress=False, log=lines.append)
+    return {"spec": spec, "out": out, "run": run, "log": lines}
 
 
 def _csv(path: Path) -> list[dict]:
@@ -169,7 +170,40 @@ def test_tables_and_plots(swept):
         assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
 
 
-def test_csv_matches_the_commands_run_by_hand(swept, tmp_path):
+def test_the_imu_cells_take_the_base_takes_as_donors(swept):
+    """The drift-8 cells' test config differs from the base's only in [imu]: its take is made from
+    the base test take (generated first: the spec has no base.test_data), not rendered again."""
+    cells = {c.id: c for c in swept["run"].cells}
+    base_job, drift_job = cells["imu_drift=1_lookback=5_seed0"].test, cells["imu_drift=8_lookback=5_seed0"].test
+    assert drift_job.donor == base_job and base_job.generate and base_job.donor is None
+    data = {line.split(":")[0]: line for line in swept["log"] if line.startswith("data ")}
+    assert data[f"data {base_job.key}"].endswith("1 takes written, 0 kept, 0 from their IMU donor (%s)"
+                                                 % data[f"data {base_job.key}"].rsplit("(", 1)[1][:-1])
+    assert ": 1 takes written, 0 kept, 1 from their IMU donor (" in data[f"data {drift_job.key}"]
+    assert list(data) == [f"data {base_job.key}", f"data {drift_job.key}"]  # the donor first
+
+
+def test_imu_donors_in_the_plan(swept, base, tmp_path):
+    """With a complete base.test_data the IMU cells take their donors there (nothing to generate
+    first); cells of another seed or a non-IMU axis generate in full, as before."""
+    from synthcap.sweep.cells import data_jobs
+
+    cells = {c.id: c for c in swept["run"].cells}
+    test_data = cells["imu_drift=1_lookback=5_seed0"].test.folder
+    spec = spec_from_dict(_spec(base, [{"name": "imu_drift", "values": [1, 8]}], seeds=(0, 1), test_data=test_data),
+                          "spec.toml")
+    planned = {c.id: c.test for c in plan(spec, tmp_path)}
+    assert not planned["imu_drift=1_seed0"].generate and planned["imu_drift=1_seed0"].folder == test_data
+    donor = planned["imu_drift=8_seed0"].donor
+    assert donor.folder == test_data and not donor.generate
+    assert planned["imu_drift=8_seed1"].donor is None and planned["imu_drift=1_seed1"].donor is None  # seed + 1
+    assert [j.key for j in data_jobs(plan(spec, tmp_path))] == [planned[k].key for k in
+                                                                 ("imu_drift=1_seed1", "imu_drift=8_seed0", "imu_drift=8_seed1")]
+    occluders = spec_from_dict(_spec(base, [{"name": "occluders", "values": [0, 2]}], test_data=test_data), "spec.toml")
+    assert all(c.test.donor is None for c in plan(occluders, tmp_path))
+
+
+def test_csv_matches_the_commands_run_by_hand(swept, tmp_path, take_contents):
     out, run = swept["out"], swept["run"]
     cell = next(c for c in run.cells if c.id == "imu_drift=8_lookback=5_seed0")
     takes, pred, ev = tmp_path / "takes", tmp_path / "pred" / "rows.npz", tmp_path / "eval"
@@ -185,6 +219,9 @@ def test_csv_matches_the_commands_run_by_hand(swept, tmp_path):
     mine, theirs = read_take(next(takes.glob("*.h5"))), read_take(next(Path(cell.test.folder).glob("*.h5")))
     np.testing.assert_array_equal(mine.imu_orientation, theirs.imu_orientation)
     np.testing.assert_array_equal(mine.mattes, theirs.mattes)
+    # the sweep made this cell's take from the base take (IMU donor): the same file as the full generate
+    assert cell.test.donor is not None
+    assert take_contents(next(takes.glob("*.h5"))) == take_contents(next(Path(cell.test.folder).glob("*.h5")))
     summary = json.loads((ev / "summary.json").read_text())
     result = run.results[cell.id]["rows"]
     by_hand = {r["Approach"]: r for r in _csv(ev / "table.csv")}

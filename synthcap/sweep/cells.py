@@ -5,7 +5,12 @@ A *cell* is one point of the grid (a value per axis) and one seed. Its takes com
 replica seed for test-time sweeps) written to ``DIR/data/<role>-<digest>/config.toml`` and
 generated into that folder (``synthcap generate`` of that file makes the same takes). Cells
 with the same config share one job; a test config equal to the base's reuses the base test
-takes (``base.test_data``) when they are all there. Cell ``k`` of the seeds:
+takes (``base.test_data``) when they are all there. A test config that differs from the base's
+only in ``[imu]`` (the IMU axes: ``imu_drift``, ``magnetic``, ``imu_dropout``, ``time_offset``)
+takes the base test takes as IMU donors (``synthcap generate --imu-from``: renders, mattes,
+detections and PVH copied, IMUs simulated anew, the same takes as a full generate): from
+``base.test_data`` when complete, else from the base test config's own data job, generated
+first. Cell ``k`` of the seeds:
 
 - test-time sweeps: the test config's ``seed`` is the base's plus ``k`` (another draw of bodies,
   noise and props over the same motions);
@@ -23,7 +28,7 @@ import copy
 import hashlib
 import itertools
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -46,12 +51,14 @@ def digest(value: Any, length: int = 10) -> str:
 @dataclass(frozen=True)
 class DataJob:
     """Takes of one generate config. ``generate`` False: the folder holds them already (the
-    base test takes); else ``config_path`` is written and generated into ``folder``."""
+    base test takes); else ``config_path`` is written and generated into ``folder``, with the
+    takes of ``donor`` (a job whose config differs only in ``[imu]``; None: none) as IMU donors."""
 
     role: str
     table: dict
     folder: str
     generate: bool
+    donor: "DataJob | None" = None
 
     @property
     def key(self) -> str:
@@ -117,13 +124,26 @@ def _apply(spec: SweepSpec, table: dict, values: tuple[Any, ...], role: str, pre
     return table
 
 
-def _job(out: Path, role: str, table: dict, base_folder: str = "") -> DataJob:
+def _job(out: Path, role: str, table: dict, base_folder: str = "", donor: DataJob | None = None) -> DataJob:
     """The data job of ``table`` (named by its digest, ``output.dir`` aside); ``base_folder``:
-    the folder that already holds its takes."""
+    the folder that already holds its takes; ``donor``: the job of its IMU donor takes."""
     key = f"{role}-{digest(with_overrides(table, {'output': {'dir': ''}}))}"
     folder = str(out / DATA / key)
     table = with_overrides(table, {"output": {"dir": folder}})
-    return DataJob(role, table, base_folder or folder, generate=not base_folder)
+    return DataJob(role, table, base_folder or folder, generate=not base_folder, donor=None if base_folder else donor)
+
+
+def compare_configs(table: dict, base: dict, source: str) -> str:
+    """How the generate tables ``table`` and ``base`` compare as the generator reads them (defaults
+    filled in: an ``[imu]`` section naming the default preset is no change): ``"same"``, ``"imu"``
+    (they differ only in ``[imu]``) or ``"other"``; ``source``: the base's file, for relative paths
+    and messages."""
+    from synthcap.synth.generate_config import config_from_dict  # deferred: the simulator's assets
+
+    mine, theirs = (config_from_dict(t, source) for t in (table, base))
+    if mine == theirs:
+        return "same"
+    return "imu" if replace(mine, imu=theirs.imu) == theirs else "other"
 
 
 def base_takes_complete(table: dict, folder: str, source: str) -> bool:
@@ -175,14 +195,18 @@ def plan(spec: SweepSpec, out: str | Path) -> list[Cell]:
     # the base's training takes, where its recipe reads them (a cell with the base's training config uses them)
     recipe_folders = {role: sorted(f) for role, f in data_folders(stages, spec.base.root).items()}
     reuse_base = base_takes_complete(bases["test"], spec.base.test_data, spec.base.test) if spec.base.test_data else False
+    base_test = _job(out, "test", bases["test"], spec.base.test_data if reuse_base else "")
     cells = []
     for values in itertools.product(*(a.values for a in spec.axes)):
         for seed in spec.seeds:
             test = _apply(spec, bases["test"], values, "test", presets)
             if not spec.trains and seed:
                 test["seed"] = int(test.get("seed", 0)) + seed
-            same = test == bases["test"]
-            jobs = {"test": _job(out, "test", test, spec.base.test_data if same and reuse_base else "")}
+            change = compare_configs(test, bases["test"], spec.base.test)
+            if change == "same":
+                jobs = {"test": base_test}
+            else:
+                jobs = {"test": _job(out, "test", test, donor=base_test if change == "imu" else None)}
             if any(a.changes_training_data for a in spec.axes):
                 for role in ("train", "val"):
                     if bases[role] is not None:
@@ -204,14 +228,16 @@ def plan(spec: SweepSpec, out: str | Path) -> list[Cell]:
 
 
 def data_jobs(cells: list[Cell]) -> list[DataJob]:
-    """The distinct data jobs of ``cells`` that generate takes, in first-needed order."""
+    """The distinct data jobs of ``cells`` that generate takes, in first-needed order, a job's
+    IMU donor job (when generated) before it."""
     jobs: dict[str, DataJob] = {}
     for cell in cells:
         for job in cell.data_jobs():
-            if job.generate:
-                jobs.setdefault(job.key, job)
+            for needed in (job.donor, job):
+                if needed is not None and needed.generate:
+                    jobs.setdefault(needed.key, needed)
     return list(jobs.values())
 
 
 __all__ = ["CELLS", "CONFIG_FILE", "Cell", "DATA", "DataJob", "PRESETS", "base_stage_tables", "base_tables",
-           "base_takes_complete", "cell_id", "data_jobs", "digest", "plan"]
+           "base_takes_complete", "cell_id", "compare_configs", "data_jobs", "digest", "plan"]

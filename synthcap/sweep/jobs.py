@@ -55,7 +55,8 @@ def make_takes(job: DataJob, options: JobOptions) -> dict[str, Any]:
     """Generate the takes of ``job`` into its folder (a job; ``options``: CPUs and bars).
 
     Returns:
-        ``{"folder", "written", "kept", "seconds"}``: the folder, the takes written and kept, wall seconds.
+        ``{"folder", "written", "kept", "reused", "seconds"}``: the folder, the takes written and
+        kept, those of them written from their IMU donor (``job.donor``'s takes), wall seconds.
 
     Raises:
         SynthcapError: a take failed (its name, motion and error).
@@ -71,12 +72,13 @@ def make_takes(job: DataJob, options: JobOptions) -> dict[str, Any]:
     bar = ray_bar_class() if options.ray_bars else None
     # in plain processes the bars of several jobs would overwrite each other: Ray's only
     summary = generate(config, job.folder, workers=options.cpus, progress=options.progress and options.ray_bars,
-                       bar=bar, desc=f"{job.key}: ", in_process=options.cpus == 1)
+                       bar=bar, desc=f"{job.key}: ", in_process=options.cpus == 1,
+                       imu_from=job.donor.folder if job.donor is not None else None)
     if summary.failed:
         name, source, error = summary.failed[0]
         raise SynthcapError(f"data job {job.key}: take {name} (motion {source}) failed: {error}")
     return {"folder": job.folder, "written": len(summary.written), "kept": len(summary.skipped),
-            "seconds": time.perf_counter() - start}
+            "reused": len(summary.reused), "seconds": time.perf_counter() - start}
 
 
 def base_checkpoint(spec: SweepSpec) -> str:

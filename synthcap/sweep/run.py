@@ -142,7 +142,10 @@ def _run_jobs(spec: SweepSpec, out: Path, engine: Engine, todo: list[Cell], run:
                              progress=progress)
         base = [engine.submit("base", prepare_base, spec, options, cpus=spec.cpus, gpus=spec.gpus)] \
             if spec.base.recipe else []
-        data = {j.key: engine.submit(f"data {j.key}", make_takes, j, options, cpus=spec.cpus) for j in data_jobs(todo)}
+        data: dict[str, Any] = {}
+        for j in data_jobs(todo):  # a job's IMU donor job comes before it
+            after = (data[j.donor.key],) if j.donor is not None and j.donor.generate else ()
+            data[j.key] = engine.submit(f"data {j.key}", make_takes, j, options, cpus=spec.cpus, after=after)
         cell_jobs = {}
         for cell in todo:
             after = tuple(base) + tuple(data[j.key] for j in cell.data_jobs() if j.generate)
@@ -158,7 +161,8 @@ def _run_jobs(spec: SweepSpec, out: Path, engine: Engine, todo: list[Cell], run:
                     write_outputs(spec, out, run.cells, run.results, final=False)
                     bar.update(1)
                 elif job.name.startswith("data "):
-                    log(f"{job.name}: {result['written']} takes written, {result['kept']} kept ({result['seconds']:.0f} s)")
+                    log(f"{job.name}: {result['written']} takes written, {result['kept']} kept, {result['reused']} "
+                        f"from their IMU donor ({result['seconds']:.0f} s)")
         finally:
             bar.close()
 
