@@ -13,6 +13,14 @@ as the user would run them, as CLI subprocesses (each pays its Python start-up a
   ``synthcap predict-rows`` of the spec's pipeline rows and ``synthcap evaluate`` of them (with
   Tri-CPM when a row, the spec's unseen subjects).
 
+The IMU-donor reuse (``synthcap generate --imu-from``): the cell's test config differs from the
+base's only in ``[imu]``, so the sweep makes the base test takes (its data job for the base
+config) and the cell's takes from them (renders, mattes, detections, PVH copied, IMUs simulated
+anew). Each repeat also runs ``reuse``: ``synthcap generate`` of the cell's config with
+``--imu-from`` the sweep's base takes, timed against the full ``generate`` by hand (its takes
+must equal the full generate's in every dataset and attribute), and prints the generate
+seconds with and without the reuse and the cell's (generate + predict-rows + evaluate) too.
+
 The two alternate ``--repeats`` times in ABBA order (sweep first in even repeats, the commands
 by hand first in odd ones; fresh output folders each time) so the host's load hits both alike.
 Every repeat prints the wall seconds of each, the sweep's split (its data job, as its log
@@ -171,10 +179,30 @@ def check_same(spec, cell_folder: Path, hand: Path) -> dict[str, float]:
 
 
 def sweep_parts(log: Path, cell_folder: Path) -> tuple[float, float]:
-    """The sweep's data job seconds (its log line, whole seconds) and cell job seconds (``result.json``)."""
-    match = re.search(r"^data \S+: \d+ takes written, \d+ kept \((\d+) s\)$", log.read_text(), re.MULTILINE)
+    """The sweep's data jobs' seconds (their log lines, whole seconds, summed: the base's takes,
+    then the cell's from them) and cell job seconds (``result.json``)."""
+    found = re.findall(r"^data \S+: \d+ takes written, \d+ kept, \d+ from their IMU donor \((\d+) s\)$", log.read_text(),
+                       re.MULTILINE)
     cell = json.loads((cell_folder / "result.json").read_text())["seconds"]
-    return (float(match.group(1)) if match else float("nan")), float(cell)
+    return (sum(map(float, found)) if found else float("nan")), float(cell)
+
+
+def reuse(cell, out: Path, env: dict[str, str], cpus: int, full: Path) -> float:
+    """``synthcap generate`` of the cell's test config into ``out`` with ``--imu-from`` its donor
+    takes (the sweep's base takes); its wall seconds. Exits unless every take reused its donor and
+    equals the full generate's in ``full`` (every dataset and attribute)."""
+    from synthcap.data.hdf5_take import file_contents
+
+    config = out.parent / "config.toml"  # by_hand wrote it: the cell's test config
+    seconds = run_timed(_synthcap() + ["generate", str(config), "--out", str(out), "--workers", str(cpus), "--no-progress",
+                                       "--imu-from", cell.test.donor.folder], env, out.parent / "reuse.log")
+    if not re.search(r"^reused      (\d+) of \1 takes written from their donor", (out.parent / "reuse.log").read_text(),
+                     re.MULTILINE):
+        sys.exit(f"bench_sweep: generate --imu-from did not reuse every take; see {out.parent / 'reuse.log'}")
+    differ = [p.name for p in sorted(full.glob("*.h5")) if file_contents(p) != file_contents(out / p.name)]
+    if differ:
+        sys.exit(f"bench_sweep: the takes made with --imu-from differ from the full generate's: {', '.join(differ)}")
+    return seconds
 
 
 def main() -> None:
@@ -220,7 +248,7 @@ def main() -> None:
           f"{'plain processes' if engine else 'local Ray'}, {args.cpus} CPUs")
     print(f"{'repeat':>6} {'sweep s':>8} {'(data':>6} {'cell':>5} {'rest)':>6} {'by hand s':>10} {'(generate':>10} "
           f"{'predict':>8} {'evaluate)':>10} {'overhead':>9}  goal <= {100 * GOAL:.0f} %")
-    totals = {"sweep": 0.0, "hand": 0.0}
+    totals = {"sweep": 0.0, "hand": 0.0, "reuse": 0.0, "full": 0.0, "rest": 0.0}
     overheads = []
     for k in range(args.repeats):
         out = work / f"run{k}"
@@ -239,6 +267,10 @@ def main() -> None:
             parts = by_hand(spec, cell, hand, env, args.cpus)
         hand_s = sum(parts.values())
         mpjpe = check_same(spec, Path(cell.folder), hand)
+        if cell.test.donor is not None:
+            totals["reuse"] += reuse(cell, hand / "reused", env, args.cpus, hand / "takes")
+            totals["full"] += parts["generate"]
+            totals["rest"] += parts["predict-rows"] + parts["evaluate"]
         data_s, cell_s = sweep_parts(out / "sweep.log", Path(cell.folder))
         overhead = sweep_s / hand_s - 1
         overheads.append(overhead)
@@ -253,6 +285,12 @@ def main() -> None:
     print(f"overhead    per repeat {', '.join(f'{100 * o:.1f} %' for o in overheads)}; all repeats {100 * total:.1f} % "
           f"({totals['sweep']:.1f} s sweep vs {totals['hand']:.1f} s by hand; goal <= {100 * GOAL:.0f} %: "
           f"{'met' if total <= GOAL else 'NOT met'})")
+    if totals["reuse"]:
+        full, reused, rest = totals["full"], totals["reuse"], totals["rest"]
+        print(f"imu reuse   generate of the cell's takes: {full:.1f} s in full, {reused:.1f} s with --imu-from the base "
+              f"takes ({full / reused:.1f}x faster; the same takes, every dataset and attribute); the cell (generate + "
+              f"predict + evaluate): {full + rest:.1f} s vs {reused + rest:.1f} s ({(full + rest) / (reused + rest):.1f}x), "
+              f"all {args.repeats} repeats")
     print(load_line())
 
 

@@ -746,6 +746,41 @@ def take_inputs_of(path: str | Path) -> dict[str, Any] | None:
             raise _damaged(path, exc) from None
 
 
+def file_contents(path: str | Path) -> dict[str, tuple]:
+    """Every object of the HDF5 file ``path`` as comparable data, for telling whether two take
+    files hold the same (whatever their byte layout: where HDF5 put each object).
+
+    Returns:
+        Object path -> ``("group", attributes)`` (``"/"`` for the root) or ``("dataset", shape,
+        dtype, chunks, compression, compression_opts, shuffle, attributes, decoded bytes)``;
+        array attributes as ``(bytes, dtype)``.
+
+    Raises:
+        TakeFileError: the file does not read.
+    """
+    path = Path(path)
+    out: dict[str, tuple] = {}
+
+    def attrs(obj: Any) -> dict[str, Any]:
+        return {k: (v.tobytes(), v.dtype.str) if isinstance(v, np.ndarray) else v for k, v in obj.attrs.items()}
+
+    def visit(name: str, obj: Any) -> None:
+        if isinstance(obj, h5py.Dataset):
+            data = np.ascontiguousarray(obj[()]).tobytes()
+            out[name] = ("dataset", obj.shape, obj.dtype.str, obj.chunks, obj.compression, obj.compression_opts,
+                         obj.shuffle, attrs(obj), data)
+        else:
+            out[name] = ("group", attrs(obj))
+
+    try:
+        with h5py.File(path, "r") as f:
+            out["/"] = ("group", attrs(f))
+            f.visititems(visit)
+    except _DAMAGE as exc:
+        raise _damaged(path, exc, "HDF5 file") from None
+    return out
+
+
 def take_paths(source: str | Path | Sequence[str | Path]) -> list[Path]:
     """The take files of ``source``: one ``.h5`` file, a list of them, or a generated folder.
 
