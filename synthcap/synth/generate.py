@@ -170,15 +170,15 @@ def make_take(spec_dict: dict[str, Any], path: str, donor: str | None = None) ->
     start, cpu0 = time.perf_counter(), time.process_time()
     note: dict[str, Any] = {}
     if donor is not None:
-        frames: list[int] = []
+        counted: list[int] = []
         try:
-            out = make_take_from_donor(spec, donor, path, progress=frames.append)
-        except TakeFileError as exc:
-            note = {"donor_error": str(exc)}
+            out = make_take_from_donor(spec, donor, path, progress=counted.append)
+        except SynthcapError as exc:  # a damaged donor (or the spec's own error, which the full synthesis reports)
+            note = {"donor_error": str(exc) if isinstance(exc, TakeFileError) else f"{type(exc).__name__}: {exc}"}
         else:
-            _report(("start", spec.name, frames[0]))
-            _report(("frames", frames[0]))
-            return {"name": spec.name, "path": str(out), "frames": frames[0], "bytes": out.stat().st_size,
+            _report(("start", spec.name, counted[0]))
+            _report(("frames", counted[0]))
+            return {"name": spec.name, "path": str(out), "frames": counted[0], "bytes": out.stat().st_size,
                     "seconds": time.perf_counter() - start, "setup_cpu": 0.0, "frames_cpu": time.process_time() - cpu0,
                     "donor": True}
     try:
@@ -193,6 +193,7 @@ def make_take(spec_dict: dict[str, Any], path: str, donor: str | None = None) ->
     return {"name": spec.name, "path": str(out), "frames": frames, "bytes": out.stat().st_size,
             "seconds": time.perf_counter() - start,
             "setup_cpu": cpu1 - cpu0, "frames_cpu": time.process_time() - cpu1, **note}
+
 
 def _report(message: tuple) -> None:
     if _progress is not None:
@@ -343,7 +344,7 @@ def _donors(todo: list[TakeSpec], folder: Path, summary: GenerateSummary, assets
     summary.imu_from = str(folder)
     donors = {}
     for spec in todo:
-        donor = folder / take_path(folder, spec).name
+        donor = take_path(folder, spec)
         try:
             problem = donor_problem(donor, input_record(spec, cache=assets))
         except SynthcapError as exc:  # the take's own inputs do not resolve: making it reports why
