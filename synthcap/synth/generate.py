@@ -297,7 +297,8 @@ def generate(
             ``workers`` (for a caller that is itself a one-CPU worker process, e.g. a sweep's
             job: a pool's start-up of a fresh interpreter per worker costs more than a small take).
         imu_from: a folder of donor takes (matched by take name): a take to make that differs
-            from its donor only in the IMU settings is made from it (see the module doc).
+            from its donor only in the IMU settings is made from it (see the module doc); when
+            every take to make has a donor they are made in this process (no pool).
 
     Returns:
         The :class:`GenerateSummary` of the run.
@@ -327,7 +328,8 @@ def generate(
     for _ in summary.skipped:
         bars.take_done()
     try:
-        if todo and in_process:
+        # takes made from donors cost seconds each: less than a pool's start (an interpreter and torch per worker)
+        if todo and (in_process or all(s.name in donors for s in todo)):
             _run_here(todo, donors, out, strict, summary, bars, index)
         elif todo:
             _run_pool(todo, donors, out, workers or default_workers(), strict, summary, bars, index)
