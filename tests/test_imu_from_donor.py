@@ -57,6 +57,11 @@ def full(tmp_path_factory) -> Path:
 
 
 def test_a_take_from_its_donor_equals_the_full_generate(donor, full, tmp_path, take_contents):
+    """Compared: every group's attributes and every dataset's shape, dtype, chunks, filters,
+    attributes and decoded bytes (``hdf5_take.file_contents``). Allowed to differ, and not
+    compared: the file's byte layout (where HDF5 puts each object and chunk: the copy writes the
+    chunks dataset by dataset, the synthesizer frame by frame). There are no creation timestamps
+    to differ (h5py writes none: ``track_times`` is off by default)."""
     config = _config(**HARSH)
     summary = _generate(config, tmp_path, imu_from=donor)
     assert sorted(summary.reused) == sorted(summary.written) == ["t_000000", "t_000001"] and not summary.no_donor
