@@ -187,6 +187,12 @@ def sweep_parts(log: Path, cell_folder: Path) -> tuple[float, float]:
     return (sum(map(float, found)) if found else float("nan")), float(cell)
 
 
+def generate_seconds(log: Path) -> float:
+    """The seconds a ``synthcap generate`` log's summary gives (the takes' making, start-up aside)."""
+    match = re.search(r"^time +([0-9.]+) s$", log.read_text(), re.MULTILINE)
+    return float(match.group(1)) if match else float("nan")
+
+
 def reuse(cell, out: Path, env: dict[str, str], cpus: int, full: Path) -> float:
     """``synthcap generate`` of the cell's test config into ``out`` with ``--imu-from`` its donor
     takes (the sweep's base takes); its wall seconds. Exits unless every take reused its donor and
@@ -271,6 +277,8 @@ def main() -> None:
             totals["reuse"] += reuse(cell, hand / "reused", env, args.cpus, hand / "takes")
             totals["full"] += parts["generate"]
             totals["rest"] += parts["predict-rows"] + parts["evaluate"]
+            totals["reuse_takes"] = totals.get("reuse_takes", 0.0) + generate_seconds(hand / "reuse.log")
+            totals["full_takes"] = totals.get("full_takes", 0.0) + generate_seconds(hand / "generate.log")
         data_s, cell_s = sweep_parts(out / "sweep.log", Path(cell.folder))
         overhead = sweep_s / hand_s - 1
         overheads.append(overhead)
@@ -288,7 +296,9 @@ def main() -> None:
     if totals["reuse"]:
         full, reused, rest = totals["full"], totals["reuse"], totals["rest"]
         print(f"imu reuse   generate of the cell's takes: {full:.1f} s in full, {reused:.1f} s with --imu-from the base "
-              f"takes ({full / reused:.1f}x faster; the same takes, every dataset and attribute); the cell (generate + "
+              f"takes ({full / reused:.1f}x faster; the same takes, every dataset and attribute; the takes' making "
+              f"without the start-up {totals['full_takes']:.1f} s vs {totals['reuse_takes']:.1f} s, "
+              f"{totals['full_takes'] / totals['reuse_takes']:.0f}x); the cell (generate + "
               f"predict + evaluate): {full + rest:.1f} s vs {reused + rest:.1f} s ({(full + rest) / (reused + rest):.1f}x), "
               f"all {args.repeats} repeats")
     print(load_line())
