@@ -26,7 +26,8 @@ complete take of the same spec and inputs but for the IMU settings
 detections and PVH copied, its IMUs simulated anew (:mod:`synthcap.synth.imu_donor`; the same
 file a full synthesis writes). A take with no usable donor (none of that name, another seed or
 body, a damaged file) is made in full; the summary counts the reused takes and says why each
-other one had no donor.
+other one had no donor. A damaged donor is skipped so, not an error that stops the run: a donor
+only spares work, and the take made in full is the same file.
 """
 
 from __future__ import annotations
