@@ -14,3 +14,12 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+
+
+@pytest.fixture
+def take_contents():
+    """:func:`synthcap.data.hdf5_take.file_contents`: a take file's every dataset and attribute,
+    for bitwise comparisons of two files."""
+    from synthcap.data.hdf5_take import file_contents
+
+    return file_contents
