@@ -133,17 +133,17 @@ def _job(out: Path, role: str, table: dict, base_folder: str = "", donor: DataJo
     return DataJob(role, table, base_folder or folder, generate=not base_folder, donor=None if base_folder else donor)
 
 
-def compare_configs(table: dict, base: dict, source: str) -> str:
-    """How the generate tables ``table`` and ``base`` compare as the generator reads them (defaults
-    filled in: an ``[imu]`` section naming the default preset is no change): ``"same"``, ``"imu"``
-    (they differ only in ``[imu]``) or ``"other"``; ``source``: the base's file, for relative paths
-    and messages."""
+def compare_configs(table: dict, base: Any, source: str) -> str:
+    """How the generate table ``table`` compares with the base config ``base`` (a parsed
+    ``GenerateConfig``) as the generator reads them (defaults filled in: an ``[imu]`` section
+    naming the default preset is no change): ``"same"``, ``"imu"`` (they differ only in
+    ``[imu]``) or ``"other"``; ``source``: the base's file, for relative paths and messages."""
     from synthcap.synth.generate_config import config_from_dict  # deferred: the simulator's assets
 
-    mine, theirs = (config_from_dict(t, source) for t in (table, base))
-    if mine == theirs:
+    mine = config_from_dict(table, source)
+    if mine == base:
         return "same"
-    return "imu" if replace(mine, imu=theirs.imu) == theirs else "other"
+    return "imu" if replace(mine, imu=base.imu) == base else "other"
 
 
 def base_takes_complete(table: dict, folder: str, source: str) -> bool:
@@ -162,12 +162,9 @@ def base_takes_complete(table: dict, folder: str, source: str) -> bool:
     return True
 
 
-def _check_unseen_subjects(spec: SweepSpec, test: dict) -> None:
-    """ConfigError when an unseen subject of ``spec`` is no body shape the base test takes are drawn
-    from (its Unseen columns would be empty: the takes' subject is their body shape)."""
-    from synthcap.synth.generate_config import config_from_dict  # deferred: the simulator's assets
-
-    shapes = config_from_dict(test, spec.base.test).body.shapes
+def _check_unseen_subjects(spec: SweepSpec, shapes: tuple[str, ...]) -> None:
+    """ConfigError when an unseen subject of ``spec`` is none of the body ``shapes`` the base test
+    takes are drawn from (its Unseen columns would be empty: the takes' subject is their body shape)."""
     missing = [s for s in spec.base.unseen_subjects if s not in shapes]
     if missing:
         raise ConfigError(f"{spec.source}: key 'base.unseen_subjects': {missing[0]!r} is not a body shape of the "
@@ -189,8 +186,11 @@ def plan(spec: SweepSpec, out: str | Path) -> list[Cell]:
     """
     out = Path(out).resolve()
     presets = out / PRESETS
+    from synthcap.synth.generate_config import config_from_dict  # deferred: the simulator's assets
+
     bases = base_tables(spec)
-    _check_unseen_subjects(spec, bases["test"])
+    base_config = config_from_dict(bases["test"], spec.base.test)  # parsed once, compared with every cell's
+    _check_unseen_subjects(spec, base_config.body.shapes)
     stages = base_stage_tables(spec)
     # the base's training takes, where its recipe reads them (a cell with the base's training config uses them)
     recipe_folders = {role: sorted(f) for role, f in data_folders(stages, spec.base.root).items()}
@@ -202,7 +202,7 @@ def plan(spec: SweepSpec, out: str | Path) -> list[Cell]:
             test = _apply(spec, bases["test"], values, "test", presets)
             if not spec.trains and seed:
                 test["seed"] = int(test.get("seed", 0)) + seed
-            change = compare_configs(test, bases["test"], spec.base.test)
+            change = compare_configs(test, base_config, spec.base.test)
             if change == "same":
                 jobs = {"test": base_test}
             else:
