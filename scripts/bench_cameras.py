@@ -9,22 +9,13 @@ measured in the same run.
 from __future__ import annotations
 
 import argparse
-import time
 
 import cv2
 import numpy as np
 import torch
 
 from synthcap.cameras import CameraArray, load_rig
-from synthcap.host import describe, load_line
-
-
-def _time(fn, repeats: int) -> float:
-    fn()  # warm-up
-    start = time.perf_counter()
-    for _ in range(repeats):
-        fn()
-    return (time.perf_counter() - start) / repeats * 1e3
+from synthcap.host import describe, load_line, mean_call_ms
 
 
 def main() -> None:
@@ -44,7 +35,7 @@ def main() -> None:
         for c, rvec in zip(cams, rvecs):
             cv2.projectPoints(pts, rvec, c.t, c.K, np.array([c.k1, 0.0, 0.0, 0.0]))
 
-    base = _time(baseline, args.repeats)
+    base = mean_call_ms(baseline, args.repeats)
     print(f"{args.points} points x {len(cams)} cameras, torch threads {torch.get_num_threads()}")
     print(f"  baseline cv2.projectPoints loop  {base:8.3f} ms")
     for label, fn in [
@@ -52,7 +43,7 @@ def main() -> None:
         ("CameraArray torch float64", lambda: arr.project(pts_t64)),
         ("CameraArray torch float32", lambda: arr.project(pts_t32)),
     ]:
-        ms = _time(fn, args.repeats)
+        ms = mean_call_ms(fn, args.repeats)
         print(f"  {label:32s} {ms:8.3f} ms   {base / ms:5.2f}x baseline")
     print(load_line())
 

@@ -10,7 +10,6 @@ Prints milliseconds per frame and the ratio dense / fast measured in the same ru
 from __future__ import annotations
 
 import argparse
-import time
 
 import mujoco
 import numpy as np
@@ -23,17 +22,9 @@ from synthcap.replay import KinematicReplay
 from synthcap.vision.detector2d import belief_maps, detector_preset, joint_positions, simulate_detections
 from synthcap.vision.matting import background_subtraction_matte
 from synthcap.vision.semantic import semantic_channels, semantic_channels_from_detections
-from synthcap.host import describe, load_line
+from synthcap.host import describe, load_line, mean_call_ms
 
 W, H = 480, 270
-
-
-def ms(fn, repeats: int) -> float:
-    fn()
-    start = time.perf_counter()
-    for _ in range(repeats):
-        fn()
-    return (time.perf_counter() - start) / repeats * 1e3
 
 
 def main() -> None:
@@ -55,13 +46,13 @@ def main() -> None:
     for preset in ("perfect", "openpose_like", "noisy"):
         config = detector_preset(preset)
         det = simulate_detections(joints, cameras, config, rng, frame["labels"], frame["depth"])
-        t_det = ms(lambda: simulate_detections(joints, cameras, config, rng, frame["labels"], frame["depth"]), args.repeats)
+        t_det = mean_call_ms(lambda: simulate_detections(joints, cameras, config, rng, frame["labels"], frame["depth"]), args.repeats)
         for mode in ("label", "groups", "limbs"):
-            t_fast = ms(lambda: semantic_channels_from_detections(det, W, H, mode), args.repeats)
-            t_dense = ms(lambda: semantic_channels(belief_maps(det, W, H), mode, joint_names=det.joint_names), max(args.repeats // 4, 2))
+            t_fast = mean_call_ms(lambda: semantic_channels_from_detections(det, W, H, mode), args.repeats)
+            t_dense = mean_call_ms(lambda: semantic_channels(belief_maps(det, W, H), mode, joint_names=det.joint_names), max(args.repeats // 4, 2))
             print(f"  {preset:14s} {mode:7s} detector {t_det:6.2f}  channels fast {t_fast:6.2f}  "
                   f"detector+channels {t_det + t_fast:6.2f}  dense reference {t_dense:7.1f}  ratio {t_dense / t_fast:5.1f}x")
-    t_matte = ms(lambda: background_subtraction_matte(frame["rgb"], plates), max(args.repeats // 4, 2))
+    t_matte = mean_call_ms(lambda: background_subtraction_matte(frame["rgb"], plates), max(args.repeats // 4, 2))
     print(f"  background_subtraction_matte, 8 views: {t_matte:.1f} ms")
     print(load_line())
 

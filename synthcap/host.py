@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import os
 import platform
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -129,3 +131,12 @@ def describe(h: Host | None = None) -> str:
 def load_line() -> str:
     """``load average now: 1.52 2.31 1.80`` (print it after a run's figures)."""
     return f"load average now: {_load_text(load_average())} (1/5/15 min)"
+
+
+def mean_call_ms(fn: Callable[[], object], repeats: int) -> float:
+    """Mean wall milliseconds of ``fn()`` over ``repeats`` calls, after one warm-up call."""
+    fn()
+    start = time.perf_counter()
+    for _ in range(repeats):
+        fn()
+    return (time.perf_counter() - start) / repeats * 1e3
