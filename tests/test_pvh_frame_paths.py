@@ -3,7 +3,8 @@ groups; the two vision settings of ``scripts/bench_pvh.py``): the cell summary o
 :class:`~synthcap.vision.pvh_images.HullImages` by either path (the unsigned cell maxima in one
 pass on the CPU, torch's signed maxima and minima elsewhere) equals a max-pool of the pixels; the centring's fixed grid culled in one
 level equals the two-level culling and the direct engine; FrameHull equals the direct engine
-at its snapped centres."""
+at its snapped centres; a take file's bytes give the volumes and centres of their float32
+reading, bit for bit."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from synthcap.data.hdf5_take import MATTE_SCALE, quantise
 from synthcap.errors import InputFormatError
 from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
 from synthcap.vision import pvh_images
@@ -135,3 +137,67 @@ def test_frame_hull_equals_the_direct_engine_on_rendered_frames(take):
         reference = direct(np.concatenate([mattes[:, None], semantic], 1), centre).occupancy[0]
         torch.testing.assert_close(volume, reference, atol=1e-5, rtol=0)
         assert float(volume[0].max()) > 0.01 and float(volume[1:].max()) > 0.0  # not empty (studio faults thin the benchmark setting's matte hull)
+
+
+def as_read(images: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A take file's bytes of ``images`` (its quantisation) and their float32 reading."""
+    stored = quantise(images)
+    return stored, stored.astype(np.float32) * np.float32(MATTE_SCALE)
+
+
+def test_bytes_give_the_volumes_and_centres_of_their_float_reading(take):
+    """FrameHull of the take file's uint8 bytes (sampled where the hull samples, the rest never
+    converted) equals FrameHull of their float32 reading, bit for bit, centres too; one hull
+    fed the frames in turn and again in reverse (its float scratch keeps earlier frames'
+    pixels where this one's were not asked for)."""
+    cameras, frames, _ = take
+    read = [(as_read(m), as_read(s)) for m, s in frames]
+    on_bytes, on_floats = FrameHull(cameras), FrameHull(cameras)
+    for (m, mf), (s, sf) in read + read[::-1]:
+        volume, centre = on_bytes(m, s)
+        reference, reference_centre = on_floats(mf, sf)
+        assert torch.equal(volume, reference) and np.array_equal(centre, reference_centre)
+        assert float(volume[0].max()) > 0.01
+    # Two frames' images sampled in turn through the hull's one scratch plane.
+    a, b = on_bytes.images(read[0][0][0], read[0][1][0]), on_bytes.images(read[1][0][0], read[1][1][0])
+    centre = torch.tensor(on_floats(read[0][0][1], read[0][1][1])[1])
+    first = on_bytes.hull(a, centre).occupancy
+    on_bytes.hull(b, centre)
+    assert torch.equal(on_bytes.hull(a, centre).occupancy, first)
+    assert torch.equal(first, on_floats.hull(HullImages([read[0][0][1], read[0][1][1]]), centre).occupancy)
+    # Mattes alone, and the direct engine on bytes (converted whole).
+    (m, mf), (s, sf) = read[0]
+    assert torch.equal(on_bytes(m, None)[0], on_floats(mf, None)[0])
+    direct = ProbabilisticVisualHull(cameras, on_bytes.grid, engine="direct")
+    centre = on_floats(mf, sf)[1]
+    assert torch.equal(direct(np.concatenate([m[:, None], s], 1), centre).occupancy,
+                       direct(np.concatenate([mf[:, None], sf], 1), centre).occupancy)
+
+
+def test_bytes_summary_equals_a_max_pool_of_their_values(take):
+    """The bytes' cell summary (no value check: every byte is a value in [0, 1]) is that of
+    their values; a view of 255 everywhere (one that abstains) is a plane of ones."""
+    _, frames, _ = take
+    stored, values = as_read(np.concatenate([frames[0][0][:, None], frames[0][1]], 1))
+    stored[2, 3], values[2, 3] = 255, 1.0
+    images = HullImages([stored[:, :1], stored[:, 1:]])
+    cells, ones = pooled(values)
+    assert torch.equal(images.occupied(), cells) and torch.equal(images.ones(), ones) and bool(ones[2, 3])
+    assert images.dtype == torch.float32 and images.quantised
+
+
+def test_frame_hull_refuses_bytes_of_another_shape_or_mixed_with_floats(take):
+    cameras, frames, _ = take
+    hull = FrameHull(cameras)
+    (m, mf), (s, sf) = as_read(frames[0][0]), as_read(frames[0][1])
+    with pytest.raises(InputFormatError, match="both as uint8 bytes"):
+        hull(m, sf)
+    with pytest.raises(InputFormatError, match="both as uint8 bytes"):
+        hull(mf, s)
+    rgb = np.repeat(m[..., None], 3, axis=-1)  # an RGB image is no matte
+    with pytest.raises(InputFormatError, match=r"mattes must be \(V, H, W\) with V=8, H=270, W=480"):
+        hull(rgb, s)
+    with pytest.raises(InputFormatError, match=r"semantic must be \(V, C, H, W\)"):
+        hull(m, s[:, 0])
+    with pytest.raises(InputFormatError, match="mattes must be"):
+        hull(m[:4], None)

@@ -17,15 +17,25 @@ and, once checked, the cells' maxima (0: an empty cell) from the 8x smaller band
 other than the CPU take torch's signed maxima and minima instead: two passes.) A channel
 that fails the check gets the exact check on the values (which accepts ``-0.0``, as ``>= 0``
 does, and then takes the cell maxima of the values themselves) or its error.
+
+**Bytes** (uint8 groups, the take files' quantisation: byte ``b`` is the value
+``float32(b) * float32(1/255)``, :data:`~synthcap.data.hdf5_take.MATTE_SCALE`, the same number
+as the files' float32 reading gives) need no check (every byte is a value in [0, 1]), and their
+cell summary reads a quarter of the bytes. The hulls sample float values: :meth:`HullImages.sampled`
+converts, into a float32 scratch plane, only the pixel boxes a hull asks for (those of the cells
+it samples; each box converted once per frame), so a hull's numbers are those of the float32
+images, bit for bit, without converting the whole frame.
 """
 
 from __future__ import annotations
 
+import weakref
 from typing import Sequence
 
 import numpy as np
 import torch
 
+from synthcap.data.hdf5_take import MATTE_SCALE
 from synthcap.errors import InputFormatError
 
 # Pixels per side of the cells whose occupancy the culling tests read.
@@ -33,24 +43,54 @@ PIXEL_CELL = 8
 # The integer type of a float's bit pattern and the pattern of +inf: for finite values >= +0.0
 # the patterns are the non-negative integers below it, ordered as the values.
 # (The patterns of 1.0 find the planes that are 1 everywhere.)
+# Bytes are their own patterns, all valid (no pattern reaches 256), 255 the value 1.
 _BITS = {torch.float32: (torch.int32, 0x7F800000, 0x3F800000),
-         torch.float64: (torch.int64, 0x7FF0000000000000, 0x3FF0000000000000)}
+         torch.float64: (torch.int64, 0x7FF0000000000000, 0x3FF0000000000000),
+         torch.uint8: (torch.uint8, 0x100, 0xFF)}
+_UNSIGNED = {torch.int32: np.uint32, torch.int64: np.uint64, torch.uint8: np.uint8}
+# The float value of a byte: float32(byte) * BYTE_SCALE (as the take files' float32 reading).
+BYTE_SCALE = np.float32(MATTE_SCALE)
+
+
+class FloatScratch:
+    """A float32 plane per view, ``(V, 1, H, W)``, into which :class:`HullImages` of bytes convert
+    the pixels the hulls sample (:meth:`HullImages.sampled`); made of zeros, reused frame after
+    frame (one hull's frames: the images that last converted there hold it, others that come
+    back to it convert afresh)."""
+
+    def __init__(self):
+        self.planes: torch.Tensor | None = None
+        self._holder = None  # weak reference to the HullImages whose pixels the planes hold
+        self.held: dict[int, tuple[int, list]] = {}  # view -> (channel, pixel-cell boxes converted)
+
+    def claim(self, images: "HullImages") -> torch.Tensor:
+        """The planes for ``images`` (made or grown as zeros), forgetting what another's left."""
+        V, (W, H) = images.num_views, images.size
+        if self.planes is None or self.planes.shape != (V, 1, H, W) or self.planes.device != images.device:
+            self.planes, self._holder = torch.zeros((V, 1, H, W), dtype=torch.float32, device=images.device), None
+        if self._holder is None or self._holder() is not images:
+            self._holder, self.held = weakref.ref(images), {}
+        return self.planes
 
 
 class HullImages:
     """The images of one frame: ``groups`` of ``(V, C_k, H, W)`` (or ``(V, H, W)``: one
-    channel) float32 / float64 tensors or arrays, one device and dtype, channels in order.
+    channel) float32 / float64 tensors or arrays, or uint8 bytes (value = byte / 255, see the
+    module docstring), one device and dtype, channels in order.
 
     Args:
         groups: the channel groups (mattes, semantic channels), values in [0, 1].
         check: check the pixels and summarise the pixel cells now (else when first needed).
+        scratch: for bytes, the :class:`FloatScratch` to convert them in (one reused frame
+            after frame); None: one of their own.
 
     Raises:
         InputFormatError: no groups, groups of another shape, dtype or device than the first,
             or a pixel that is negative, infinite or NaN (the message names the channel).
     """
 
-    def __init__(self, groups: Sequence[torch.Tensor | np.ndarray], check: bool = True):
+    def __init__(self, groups: Sequence[torch.Tensor | np.ndarray], check: bool = True,
+                 scratch: FloatScratch | None = None):
         tensors = [torch.as_tensor(g) for g in groups]
         tensors = [t[:, None] if t.dim() == 3 else t for t in tensors]
         if not tensors:
@@ -60,14 +100,18 @@ class HullImages:
             if t.dim() != 4 or t.shape[0] != first.shape[0] or t.shape[2:] != first.shape[2:]:
                 raise InputFormatError(f"PVH images: channel groups must be (V, C, H, W) of one V, H, W; got shapes "
                                        f"{[tuple(x.shape) for x in tensors]}")
-            if t.dtype not in (torch.float32, torch.float64) or t.dtype != first.dtype or t.device != first.device:
-                raise InputFormatError(f"PVH images: expected float32 or float64 on one device, got "
+            if t.dtype not in _BITS or t.dtype != first.dtype or t.device != first.device:
+                raise InputFormatError(f"PVH images: expected every channel group float32, every one float64 or every "
+                                       f"one uint8 (bytes = 255 x value, as take files store them), on one device; got "
                                        f"{[(str(x.dtype), str(x.device)) for x in tensors]}")
         self.groups = [t if t.is_contiguous() else t.contiguous() for t in tensors]
         self._where = [(g, k) for g, t in enumerate(self.groups) for k in range(t.shape[1])]
         self._integral: torch.Tensor | None = None
+        # Bytes: converted in ``scratch`` when sampled; a selection samples its parent's.
+        self._scratch = scratch
+        self._parent: tuple[HullImages, list[int]] | None = None
         # Per group: cell occupancy (V, C_g, hc, wc) and the planes that are 1 everywhere (V, C_g).
-        self._summary = [self._cells(g) for g in range(len(self.groups))] if check else None
+        self._summary = self._summarise() if check else None
 
     @classmethod
     def of(cls, images: "HullImages | torch.Tensor | np.ndarray") -> "HullImages":
@@ -92,8 +136,13 @@ class HullImages:
 
     @property
     def dtype(self) -> torch.dtype:
-        """The images' torch dtype (one for all groups)."""
-        return self.groups[0].dtype
+        """The dtype of the images' values (one for all groups): float32 for bytes."""
+        return torch.float32 if self.quantised else self.groups[0].dtype
+
+    @property
+    def quantised(self) -> bool:
+        """The groups are uint8 bytes (value = byte / 255)."""
+        return self.groups[0].dtype == torch.uint8
 
     @property
     def device(self) -> torch.device:
@@ -106,9 +155,63 @@ class HullImages:
         return [range(int(a), int(b)) for a, b in zip(starts[:-1], starts[1:])]
 
     def plane(self, channel: int) -> torch.Tensor:
-        """Channel ``channel`` of every view: a ``(V, 1, H, W)`` view of its group."""
+        """Channel ``channel`` of every view as stored: a ``(V, 1, H, W)`` view of its group
+        (bytes for quantised images)."""
         g, k = self._where[channel]
         return self.groups[g][:, k : k + 1]
+
+    def sampled(self, channel: int, views: slice, boxes: Sequence[Sequence[int]] | None) -> torch.Tensor:
+        """Channel ``channel`` of ``views`` as float values for sampling: ``(n, 1, H, W)``
+        whose pixels in ``boxes`` hold the channel's values (float32 for bytes).
+
+        Args:
+            channel: the channel.
+            views: the ``n`` views (a slice of ``0..V``).
+            boxes: per view the pixel-cell box ``(u0, v0, u1, v1)`` (cells ``u0 <= u < u1``,
+                ``v0 <= v < v1`` of :data:`PIXEL_CELL` pixels; empty when ``u0 >= u1`` or
+                ``v0 >= v1``); float images need none.
+
+        Returns:
+            Float images read in place; for bytes, a view of the scratch plane of each view
+            (one for all channels, kept in the caches), valid until a call for another channel
+            of that view, whose pixels outside the boxes are unspecified (finite).
+        """
+        if self._parent is not None:
+            parent, channels = self._parent
+            return parent.sampled(channels[channel], views, boxes)
+        if not self.quantised:
+            return self.plane(channel)[views]
+        if self._scratch is None:
+            self._scratch = FloatScratch()
+        planes = self._scratch.claim(self)
+        g, k = self._where[channel]
+        source, target = self.groups[g], planes
+        if self.device.type == "cpu":  # numpy: less overhead per box
+            source, target = source.numpy(), target.numpy()
+        for v, box in zip(range(*views.indices(self.num_views)), boxes):
+            self._convert(source[v, k], target[v, 0], v, channel, box)
+        return planes[views]
+
+    def _convert(self, source, target, view: int, channel: int, box: Sequence[int]) -> None:
+        """Convert the pixels of pixel-cell ``box`` (u0, v0, u1, v1) of ``source (H, W)`` bytes
+        of ``channel`` into ``target (H, W)`` float32, the view's scratch plane (numpy arrays or
+        tensors), unless it holds them (a box converted for this channel since the plane
+        last held another)."""
+        u0, v0, u1, v1 = box
+        if u0 >= u1 or v0 >= v1:
+            return
+        held, done = self._scratch.held.get(view, (None, []))
+        if held != channel:
+            done = []
+            self._scratch.held[view] = channel, done
+        elif any(a <= u0 and b <= v0 and u1 <= c and v1 <= d for a, b, c, d in done):
+            return
+        rows, cols = slice(v0 * PIXEL_CELL, v1 * PIXEL_CELL), slice(u0 * PIXEL_CELL, u1 * PIXEL_CELL)
+        if isinstance(source, np.ndarray):  # one pass: numpy's float32 product of the byte and the scale
+            np.multiply(source[rows, cols], BYTE_SCALE, out=target[rows, cols])
+        else:
+            torch.mul(source[rows, cols], float(BYTE_SCALE), out=target[rows, cols])
+        done.append((u0, v0, u1, v1))
 
     def select(self, channels: Sequence[int]) -> "HullImages":
         """The frame's ``channels`` (in that order) as HullImages sharing these pixels and
@@ -117,11 +220,14 @@ class HullImages:
         occupied, ones = self.occupied(), self.ones()
         out._summary = [(occupied[:, c : c + 1], ones[:, c : c + 1]) for c in channels]
         out._integral = self.integral()[..., list(channels)].contiguous()
+        out._parent = self, list(channels)
         return out
 
     def dense(self) -> torch.Tensor:
-        """All channels as one ``(V, C, H, W)`` tensor (a copy when there are several groups)."""
-        return self.groups[0] if len(self.groups) == 1 else torch.cat(self.groups, dim=1)
+        """All channels as one ``(V, C, H, W)`` tensor of values (a copy when there are several
+        groups or bytes: these as float32)."""
+        dense = self.groups[0] if len(self.groups) == 1 else torch.cat(self.groups, dim=1)
+        return dense.float() * float(BYTE_SCALE) if self.quantised else dense
 
     # ------------------------------------------------------------------ cell occupancy
     def occupied(self) -> torch.Tensor:
@@ -135,7 +241,7 @@ class HullImages:
 
     def _part(self, k: int) -> torch.Tensor:
         if self._summary is None:
-            self._summary = [self._cells(g) for g in range(len(self.groups))]
+            self._summary = self._summarise()
         parts = [summary[k] for summary in self._summary]
         return parts[0] if len(parts) == 1 else torch.cat(parts, dim=1)
 
@@ -153,6 +259,11 @@ class HullImages:
             self._integral = integral
         return self._integral
 
+    def _summarise(self) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """:meth:`_cells` of every group, the first (the mattes, which the centring samples next)
+        last, so that its pixels are still in the caches."""
+        return [self._cells(g) for g in range(len(self.groups))[::-1]][::-1]
+
     def _cells(self, g: int) -> tuple[torch.Tensor, torch.Tensor]:
         """Checked cell occupancy ``(V, C_g, hc, wc)`` of group ``g`` and its planes of ones
         ``(V, C_g)``, from the maxima of its pixels' bit patterns over bands of
@@ -164,7 +275,7 @@ class HullImages:
         checked = _checked_bands(bits, inf_bits)
         if checked is not None:
             bands, top = checked
-            return _band_reduce(bands, torch.amax, 3) > 0, _planes_of_ones(bits, top == one_bits, one_bits)
+            return _occupied_cells(bands), _planes_of_ones(bits, top == one_bits, one_bits)
         lo, hi = self._check(g)
         return _band_reduce(_band_reduce(group, torch.amax, 2), torch.amax, 3) > 0, (lo == 1) & (hi == 1)
 
@@ -195,11 +306,16 @@ def _unsigned_bands(bits: torch.Tensor, inf_bits: int) -> tuple[torch.Tensor, to
     """:func:`_checked_bands` on the CPU in one pass: the patterns read as *unsigned* integers
     (numpy), where every negative number lies above +inf and NaN, so a plane maximum below the
     pattern of +inf checks the plane."""
-    unsigned = bits.numpy().view(np.uint32 if bits.dtype == torch.int32 else np.uint64)
+    unsigned = bits.numpy().view(_UNSIGNED[bits.dtype])
     V, C, H, W = unsigned.shape
     whole = H // PIXEL_CELL
     bands = np.empty((V, C, -(-H // PIXEL_CELL), W), unsigned.dtype)
-    unsigned[:, :, : whole * PIXEL_CELL].reshape(V, C, whole, PIXEL_CELL, W).max(axis=3, out=bands[:, :, :whole])
+    # The rows of each band folded by elementwise maxima (numpy's reduction over the middle
+    # axis of (V, C, bands, PIXEL_CELL, W) is slower).
+    rows, out = unsigned[:, :, : whole * PIXEL_CELL].reshape(V, C, whole, PIXEL_CELL, W), bands[:, :, :whole]
+    np.maximum(rows[:, :, :, 0], rows[:, :, :, 1], out=out)
+    for k in range(2, PIXEL_CELL):
+        np.maximum(out, rows[:, :, :, k], out=out)
     if whole < bands.shape[2]:
         unsigned[:, :, whole * PIXEL_CELL :].max(axis=2, out=bands[:, :, whole])
     top = bands.reshape(V, C, -1).max(axis=2)
@@ -215,6 +331,16 @@ def _signed_bands(bits: torch.Tensor, inf_bits: int) -> tuple[torch.Tensor, torc
     bands, low = _band_reduce(bits, torch.amax, 2), bits.amin()
     top = bands.amax(dim=(2, 3))
     return (bands, top) if int(low) >= 0 and int(top.max()) < inf_bits else None
+
+
+def _occupied_cells(bands: torch.Tensor) -> torch.Tensor:
+    """``(V, C, hc, wc)`` bool: the pixel cells whose band maxima ``bands (V, C, hc, W)`` (bit
+    patterns of checked pixels, or bytes) hold a non-zero value. On the CPU the 8 bytes of a
+    cell's columns are one 64-bit word (images of a width divisible by 8)."""
+    V, C, hc, W = bands.shape
+    if bands.dtype == torch.uint8 and bands.device.type == "cpu" and PIXEL_CELL == 8 and W % PIXEL_CELL == 0:
+        return torch.from_numpy(bands.numpy().view(np.uint64) != 0)
+    return _band_reduce(bands, torch.amax, 3) > 0
 
 
 def _band_reduce(x: torch.Tensor, reduce, axis: int) -> torch.Tensor:

@@ -392,7 +392,7 @@ class LatticeEngine:
         # Cells every view sees whole first: their samples need no outside rule.
         full = t.points.data["full"].index_select(0, prow)
         order = torch.argsort(~full, stable=True)
-        cells, prow, alive = (x.index_select(0, order) for x in (cells, prow, alive))
+        cells, prow, alive, rows = (x.index_select(0, order) for x in (cells, prow, alive, rows))
         n_full = int(full.sum())
         data = t.points.data  # after point_rows, which may grow the tables
         corners = cells * self.cell - torch.tensor(first, device=device)  # (K, 3) fine index of each cell's first point
@@ -401,6 +401,8 @@ class LatticeEngine:
         # Per channel: its cells (in order: those seen whole first) and how many are seen whole.
         counts, splits = alive.sum(0).tolist(), alive[:n_full].sum(0).tolist()
         members = torch.nonzero(alive.T)[:, 1].split(counts)
+        # Bytes are converted in the pixel boxes of each channel's cells only (their union per view).
+        bounds = t.cull.data["bounds"].index_select(0, rows).numpy() if images.quantised else None
         for channels in images.group_channels():  # one box per channel group (channels of one producer)
             some = torch.nonzero(alive[:, channels.start : channels.stop].any(1)).flatten()
             box = _Box(self.grid, self.bands, corners.index_select(0, some), self.cell, len(channels), dtype, device) if len(some) else None
@@ -409,15 +411,17 @@ class LatticeEngine:
             flat = box.flat(corners - box.lo)[:, None] + box.flat(t.local)  # (K, n) the cells' points in the box
             for k, c in enumerate(channels):
                 if counts[c]:
-                    values = self._channel(images.plane(c), data, prow.index_select(0, members[c]), splits[c], ones[c], plan, c)
+                    boxes = None if bounds is None else _union_boxes(bounds[members[c].numpy()])
+                    values = self._channel(images, c, boxes, data, prow.index_select(0, members[c]), splits[c], ones[c], plan)
                     box.scatter(k, flat.index_select(0, members[c]).flatten(), values)
             box.pool_into(occupancy[channels.start : channels.stop])
         return occupancy, snapped[0], sum(counts) / total
 
-    def _channel(self, plane: torch.Tensor, data: dict[str, torch.Tensor], prow: torch.Tensor, split: int,
-                 ones: list[bool], plan: list | None = None, channel: int = 0) -> torch.Tensor:
-        """Eq. 4-7 in one channel (``plane (V, 1, H, W)``) at the points of point-table rows
-        ``prow (K,)``: ``(K n,)`` values; every view sees every point of the first ``split`` cells
+    def _channel(self, images: HullImages, channel: int, boxes: list[list[int]] | None, data: dict[str, torch.Tensor],
+                 prow: torch.Tensor, split: int, ones: list[bool], plan: list | None = None) -> torch.Tensor:
+        """Eq. 4-7 in channel ``channel`` of ``images`` (sampled in the pixel-cell ``boxes``, per
+        view ``[u0, v0, u1, v1]``, of the cells, :meth:`HullImages.sampled`; None: float images) at the points of point-table
+        rows ``prow (K,)``: ``(K n,)`` values; every view sees every point of the first ``split`` cells
         (no outside rule to apply there). ``ones``: per view, its plane is 1 everywhere; with
         ``"ignore"`` such a view's factor is 1 (up to the rounding of ``grid_sample``'s
         weights, ~1e-7) wherever it sees the point or not, so it is not sampled. One
@@ -428,7 +432,8 @@ class LatticeEngine:
         product = None
         for a, b in _runs(skip):
             coords = data["coords"][a:b].index_select(1, prow)  # (b - a, K, n, 2)
-            values = F.grid_sample(plane[a:b], coords.reshape(b - a, 1, -1, 2), "bilinear", "border", align_corners=False)
+            plane = images.sampled(channel, slice(a, b), None if boxes is None else boxes[a:b])
+            values = F.grid_sample(plane, coords.reshape(b - a, 1, -1, 2), "bilinear", "border", align_corners=False)
             values = values.reshape(b - a, -1)
             if plan is not None:
                 plan.append((channel, a, coords.reshape(b - a, -1, 2)))
@@ -438,7 +443,7 @@ class LatticeEngine:
             part = values.prod(0)
             product = part if product is None else product * part
         if product is None:
-            product = plane.new_ones(len(prow) * n)
+            product = torch.ones(len(prow) * n, dtype=images.dtype, device=images.device)
         if self.mode == "ignore" and len(rest):  # too few views see the point: 0
             product[start:] *= data["counted"].index_select(0, rest).reshape(-1)
         return product
@@ -570,6 +575,12 @@ class _Box:
             vol = acc
         (x0, x1), (y0, y1), (z0, z1) = self.out
         out[:, x0 : x1 + 1, y0 : y1 + 1, z0 : z1 + 1] = vol
+
+
+def _union_boxes(bounds: np.ndarray) -> list[list[int]]:
+    """Per view the pixel-cell box ``[u0, v0, u1, v1]`` holding the boxes ``bounds (K, V, 4)``
+    of K cells (:class:`LatticeTables`' culling rows: the taps of the points the view sees)."""
+    return np.concatenate([bounds[..., :2].min(0), bounds[..., 2:].max(0)], -1).tolist()
 
 
 def _runs(skip: list[bool]) -> list[tuple[int, int]]:
