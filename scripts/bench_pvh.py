@@ -14,17 +14,24 @@ Rows per frame (time per frame, the best of ``--repeats`` passes over the frames
 this process' CPU time, since the host is shared):
 
 - ``FrameHull`` (:class:`~synthcap.vision.frame_hull.FrameHull`: the matte centring + the
-  6-channel hull; what the generator, the TotalCapture import and ``synthcap infer`` run);
+  6-channel hull; what the generator, the TotalCapture import and ``synthcap infer`` run), fed
+  as ``synthcap infer`` feeds it: the take file's uint8 bytes (``Take.sample(t, stored=True)``);
+- ``FrameHull, float32 input``: the same frames as float32 values (the generator's and the
+  TotalCapture import's input; the same volumes, the max |diff| printed);
+- ``read + FrameHull``: the same from the take file, each frame read as ``synthcap infer``
+  reads it (``Take.sample``; the reference's read converts the bytes to float32, ours not);
 - ``hull alone``: the 6-channel :class:`~synthcap.vision.pvh.ProbabilisticVisualHull` at the
-  centres FrameHull found (the images' check and cell summary included);
+  centres FrameHull found (the images' cell summary included), on the bytes;
 - ``bare gather``: only the bilinear taps (4 per sample) of the samples the hull takes, by one
-  ``gather`` per sampling call, indices precomputed: the floor of any gather-based hull;
+  ``gather`` of the bytes per sampling call, indices precomputed: the floor of any gather-based hull;
 - ``direct engine``: the library's other engine (projection per frame, block culling) at the
   hull's snapped centres (the same numbers: max |diff| printed);
 - ``reference`` (``--reference DIR``: a checkout of an earlier synthcap, e.g.
   ``git worktree add /tmp/synthcap-base 8e215c9``): its FrameHull on the same frames, timed in a
   child process (``PYTHONPATH=DIR``) between this process' passes, and the largest difference
-  of its volumes and centres from ours.
+  of its volumes and centres from ours. It is fed float32 values read before the timing, as
+  its ``synthcap infer`` fed them (its read converted the bytes: that conversion is not
+  charged to it).
 
 Usage: ``MUJOCO_GL=egl .venv/bin/python scripts/bench_pvh.py [--frames 32] [--threads 1] [--reference DIR]``
 """
@@ -67,14 +74,19 @@ def render_take(folder: Path, setting: str, frames: int) -> Path:
     return path
 
 
-def load_frames(path: Path) -> tuple[object, list[tuple[np.ndarray, np.ndarray]]]:
-    """The take's cameras and its frames' float32 ``(mattes, semantic)``."""
-    from synthcap.data.hdf5_take import read_take
+def load_frames(path: Path, stored: bool = False) -> tuple[object, list[tuple[np.ndarray, np.ndarray]]]:
+    """The take's cameras and its frames' ``(mattes, semantic)``: float32 values (what every
+    synthcap version reads), or with ``stored`` the file's uint8 bytes as ``synthcap infer``
+    streams them to the PVH (``Take.sample(t, stored=True)`` of the lazily opened take)."""
+    from synthcap.data.hdf5_take import open_take
 
-    take = read_take(path)
-    frames = [(np.asarray(take.mattes[t], np.float32), np.asarray(take.semantic[t], np.float32))
-              for t in range(take.num_frames)]
-    return take.info.cameras, frames
+    with open_take(path) as take:
+        if stored:
+            frames = [(s.mattes, s.semantic) for s in (take.sample(t, stored=True) for t in range(take.num_frames))]
+        else:
+            frames = [(np.asarray(take.mattes[t], np.float32), np.asarray(take.semantic[t], np.float32))
+                      for t in range(take.num_frames)]
+        return take.info.cameras, frames
 
 
 def per_frame(fn, count: int, repeats: int) -> tuple[float, float]:
@@ -88,9 +100,21 @@ def per_frame(fn, count: int, repeats: int) -> tuple[float, float]:
     return wall / count, cpu / count
 
 
+def read_and_hull(path: Path, hull, stored: bool) -> None:
+    """``synthcap infer``'s PVH of every frame of the take file: the frame read (``Take.sample``;
+    ``stored``: its images as the file's bytes, as ours streams them) and its FrameHull."""
+    from synthcap.data.hdf5_take import open_take
+
+    with open_take(path) as take:
+        for t in range(take.num_frames):
+            sample = take.sample(t, stored=True) if stored else take.sample(t)
+            hull(sample.mattes, sample.semantic)
+
+
 def hull_volumes(path: Path, repeats: int, threads: int) -> dict[str, np.ndarray]:
-    """FrameHull over the take's frames: volumes, centres and its timing (also the child process
-    of ``--reference``: uses only what every synthcap version has)."""
+    """FrameHull over the take's frames: volumes, centres and its timing, and that of the frames
+    read from the file too (:func:`read_and_hull`, float32 values); also the child process of
+    ``--reference``: uses only what every synthcap version has."""
     from synthcap.vision.frame_hull import FrameHull
 
     torch.set_num_threads(threads)
@@ -99,8 +123,9 @@ def hull_volumes(path: Path, repeats: int, threads: int) -> dict[str, np.ndarray
     with torch.inference_mode():
         out = [hull(m, s) for m, s in frames]  # the first pass builds the tables
         wall, cpu = per_frame(lambda: [hull(m, s) for m, s in frames], len(frames), repeats)
+        read_wall, read_cpu = per_frame(lambda: read_and_hull(path, hull, False), len(frames), repeats)
     return {"volumes": np.stack([o[0].numpy() for o in out]), "centres": np.stack([o[1] for o in out]),
-            "wall": np.array(wall), "cpu": np.array(cpu)}
+            "wall": np.array(wall), "cpu": np.array(cpu), "read_wall": np.array(read_wall), "read_cpu": np.array(read_cpu)}
 
 
 def reference_run(reference: Path, path: Path, repeats: int, threads: int, out: Path) -> dict[str, np.ndarray]:
@@ -135,23 +160,27 @@ def bare_gather(hull, images, centre) -> tuple[callable, int]:
 def bench_setting(setting: str, path: Path, args) -> None:
     from synthcap.vision.frame_hull import FrameHull
     from synthcap.vision.pvh import ProbabilisticVisualHull
-    from synthcap.vision.pvh_images import HullImages
 
-    cameras, frames = load_frames(path)
+    cameras, frames = load_frames(path, stored=True)  # ours as synthcap infer feeds it: the file's bytes
+    floats = load_frames(path)[1]  # the reference's input (and ours from float32 values)
     n = len(frames)
     print(f"\n[{setting}] {n} frames of {path.name}: {len(cameras)} views {cameras[0].width}x{cameras[0].height}, "
-          f"{1 + frames[0][1].shape[1]} channels, 30^3 of 2 m, s = 2")
+          f"{1 + frames[0][1].shape[1]} channels, 30^3 of 2 m, s = 2; ours fed the take file's uint8 bytes "
+          f"(as synthcap infer streams them), the reference float32 values read beforehand (its read's conversion untimed)")
     frame_hull = FrameHull(cameras)
     with torch.inference_mode():
         ours = [frame_hull(m, s) for m, s in frames]
+        from_floats = [frame_hull(m, s) for m, s in floats]
         centres = [o[1] for o in ours]
-        images = [HullImages([m, s]) for m, s in frames]
+        images = [frame_hull.images(m, s) for m, s in frames]
         hull = frame_hull.hull
         direct = ProbabilisticVisualHull(cameras, frame_hull.grid, engine="direct")
         gathers = [bare_gather(hull, im, c) for im, c in zip(images, centres)]
         samples = sum(g[1] for g in gathers) / n
         rows = {"FrameHull (centring + hull)": lambda: [frame_hull(m, s) for m, s in frames],
-                "hull alone": lambda: [hull(HullImages([m, s]), c) for (m, s), c in zip(frames, centres)],
+                "FrameHull, float32 input": lambda: [frame_hull(m, s) for m, s in floats],
+                "read + FrameHull (as synthcap infer)": lambda: read_and_hull(path, frame_hull, True),
+                "hull alone": lambda: [hull(frame_hull.images(m, s), c) for (m, s), c in zip(frames, centres)],
                 f"bare gather ({samples / 1e3:.0f}k samples x 4 taps)": lambda: [g[0]() for g in gathers],
                 "direct engine (same centres)": lambda: [direct(np.concatenate([m[:, None], s], 1), c)
                                                          for (m, s), c in zip(frames, centres)]}
@@ -169,6 +198,8 @@ def bench_setting(setting: str, path: Path, args) -> None:
     for label, (wall, cpu) in best.items():
         print(f"  {label:44s} {1000 * wall:7.2f} ms wall {1000 * cpu:7.2f} ms CPU  (x{cpu / base[1]:.2f} of FrameHull's CPU)")
     print(f"  direct engine vs hull: max |diff| {diff_direct:.1e}")
+    print(f"  bytes vs float32 input: volumes max |diff| {max(float((a[0] - b[0]).abs().max()) for a, b in zip(ours, from_floats)):.1e}, "
+          f"centres equal: {all(np.array_equal(a[1], b[1]) for a, b in zip(ours, from_floats))}")
     if reference:
         ref = min(reference, key=lambda r: float(r["cpu"]))
         volumes = np.stack([o[0].numpy() for o in ours])
@@ -176,6 +207,11 @@ def bench_setting(setting: str, path: Path, args) -> None:
               f"{1000 * float(ref['cpu']):7.2f} ms CPU")
         print(f"  FrameHull speed-up over the reference: x{float(ref['wall']) / base[0]:.2f} wall, "
               f"x{float(ref['cpu']) / base[1]:.2f} CPU (best of {args.rounds} interleaved rounds each)")
+        read = min(reference, key=lambda r: float(r["read_cpu"]))
+        ours_read = best["read + FrameHull (as synthcap infer)"]
+        print(f"  {'reference read + FrameHull (float32 read)':44s} {1000 * float(read['read_wall']):7.2f} ms wall "
+              f"{1000 * float(read['read_cpu']):7.2f} ms CPU: ours x{float(read['read_wall']) / ours_read[0]:.2f} wall, "
+              f"x{float(read['read_cpu']) / ours_read[1]:.2f} CPU")
         print(f"  output vs reference: volumes max |diff| {float(np.abs(volumes - ref['volumes']).max()):.1e}, "
               f"centres max |diff| {float(np.abs(np.stack(centres) - ref['centres']).max()):.1e} m")
 

@@ -11,9 +11,10 @@ import h5py
 import numpy as np
 import pytest
 
-from synthcap.data.hdf5_take import (TakeFileError, TakeWriter, is_complete, open_take, partial_path, quantise,
-                                     read_take, write_take)
+from synthcap.data.hdf5_take import (MATTE_SCALE, TakeFileError, TakeWriter, is_complete, open_take, partial_path,
+                                     quantise, read_take, write_take)
 from synthcap.synth.synthesis import TakeSpec, TakeSynthesizer
+from synthcap.vision.hull_support import views_with_foreground
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "dataset.md"
 SPEC = TakeSpec("s", "procedural:walk?seconds=3", seed=4, rig="human36m", width=96, height_px=80, frames=(0, 6),
@@ -147,6 +148,26 @@ def test_open_take_is_lazy_and_equals_read_take(written):
         assert np.array_equal(s.mattes, full.mattes[3]) and np.array_equal(s.semantic, full.semantic[3])
         file = take.file
     assert not file.id.valid  # closed by the context manager
+
+
+def test_stored_frames_are_the_bytes_whose_reading_the_floats_are(written):
+    """``Take.sample(t, stored=True)`` of a lazily opened take gives the mattes and semantic
+    channels as the file's uint8 bytes (what the PVH reads fastest), whose float32 reading is
+    the plain sample's; views with foreground are the same from either; a take in memory gives
+    its arrays as they are."""
+    path, _ = written
+    with open_take(path) as take:
+        plain, stored = take.sample(2), take.sample(2, stored=True)
+        assert stored.mattes.dtype == np.uint8 and stored.semantic.dtype == np.uint8
+        assert np.array_equal(stored.mattes.astype(np.float32) * np.float32(MATTE_SCALE), plain.mattes)
+        assert np.array_equal(stored.semantic.astype(np.float32) * np.float32(MATTE_SCALE), plain.semantic)
+        assert np.array_equal(stored.rgb, plain.rgb) and np.array_equal(stored.joints, plain.joints)
+        assert np.array_equal(views_with_foreground(stored.mattes), views_with_foreground(plain.mattes))
+    edge = np.zeros((2, 4, 4), np.uint8)
+    edge[0, 1, 1], edge[1, 2, 2] = 127, 128  # 0.498 and 0.502
+    assert views_with_foreground(edge).tolist() == [False, True]
+    full = read_take(path)
+    assert full.sample(2, stored=True).mattes.dtype == np.float32
 
 
 def test_interrupted_write_never_reads_as_valid(written, tmp_path):

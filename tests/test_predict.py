@@ -8,8 +8,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import platform
+import shutil
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 import torch
@@ -28,6 +30,7 @@ from synthcap.predict.cli_infer import output_paths
 from synthcap.solve.solved_files import write_solved_dir
 from synthcap.solve.take_solve import TakeSolveConfig, solve_take
 from synthcap.training import build_task, checkpoint_path, load_model, run_stage
+from synthcap.vision.frame_hull import FrameHull
 
 FRAMES = 10
 SPEC = TakeSpec("tiny", "procedural:walk?seconds=3", seed=7, rig="human36m", width=96, height_px=80,
@@ -154,6 +157,31 @@ def test_pvh_from_the_mattes_matches_the_stored_volume(trained):
         assert np.linalg.norm(centre - centres[t]) < 0.05
     batch = pipeline.predict_take(take)
     np.testing.assert_allclose(_stream(pipeline, take)[PVH], batch[PVH], atol=1e-5)
+
+
+def test_a_take_file_without_a_stored_pvh_feeds_the_hull_its_bytes(trained, tmp_path, monkeypatch):
+    """Without a stored PVH, ``stream`` (``synthcap infer``) and ``predict_take`` of a lazily read
+    take file give FrameHull the file's uint8 bytes, not a float32 copy: the numbers of the
+    take read into memory as floats, bit for bit."""
+    path = tmp_path / "tiny.h5"
+    shutil.copy(trained / "tiny.h5", path)
+    with h5py.File(path, "r+") as f:
+        del f["pvh"], f["pvh_centres"]
+    pipeline = PosePipeline.load(checkpoint_path(trained / "pvh_net"))
+    fed = []
+    call = FrameHull.__call__
+    monkeypatch.setattr(FrameHull, "__call__", lambda self, m, s: fed.append((m.dtype.name, s.dtype.name)) or call(self, m, s))
+    with open_take(path) as take:
+        streamed = {row: np.stack([f[row] for f in pipeline.stream(take)]) for row in pipeline.rows}
+        batch = pipeline.predict_take(take)
+    assert len(fed) >= 2 * FRAMES and set(fed) == {("uint8", "uint8")}
+    fed.clear()
+    in_memory = read_take(path)
+    floats, streamed_floats = pipeline.predict_take(in_memory), _stream(pipeline, in_memory)
+    assert set(fed) == {("float32", "float32")}
+    for row in pipeline.rows:
+        np.testing.assert_array_equal(streamed[row], streamed_floats[row], err_msg=row)
+        np.testing.assert_array_equal(batch[row], floats[row], err_msg=row)
 
 
 def test_predictions_file_is_what_evaluate_reads(trained, tmp_path):

@@ -165,8 +165,10 @@ def test_bad_inputs_raise_package_errors(cams):
     good = np.zeros((len(cams), 1, H, W), np.float32)
     with pytest.raises(InputFormatError, match="expected \\(V, C, H, W\\)"):
         hull(good[:3], [0, 0, 1])
-    with pytest.raises(InputFormatError, match="float32 or float64"):
-        hull(good.astype(np.uint8), [0, 0, 1])
+    with pytest.raises(InputFormatError, match="every channel group float32, every one float64 or every one uint8"):
+        hull(good.astype(np.int16), [0, 0, 1])
+    with pytest.raises(InputFormatError, match="every one uint8"):  # bytes (value = byte / 255) and floats mixed
+        HullImages([good[:, 0], good.astype(np.uint8)])
     bad = good.copy()
     bad[0, 0, 0, 0] = -0.5
     with pytest.raises(InputFormatError, match="non-negative"):
@@ -275,6 +277,15 @@ def test_frame_hull_on_cuda_matches_cpu(cams):
     assert gpu.device.type == "cuda"
     np.testing.assert_allclose(centre_gpu, centre_cpu, atol=1e-6)
     torch.testing.assert_close(gpu.cpu(), cpu, atol=1e-5, rtol=0)
+    # A take file's bytes on the device: the volume of their float32 reading there.
+    from synthcap.data.hdf5_take import MATTE_SCALE, quantise
+
+    matte8, semantic8 = quantise(matte), quantise(semantic)
+    floats = [b.astype(np.float32) * np.float32(MATTE_SCALE) for b in (matte8, semantic8)]
+    on_bytes, centre_bytes = FrameHull(cams, device="cuda")(matte8, semantic8)
+    on_floats, centre_floats = FrameHull(cams, device="cuda")(*floats)
+    np.testing.assert_array_equal(centre_bytes, centre_floats)
+    torch.testing.assert_close(on_bytes, on_floats, atol=1e-6, rtol=0)
 
 
 def test_shared_tables_grown_in_inference_mode_serve_code_outside_it(cams):

@@ -455,11 +455,14 @@ class ScaledArray:
         return self.shape[0]
 
     def __getitem__(self, index) -> np.ndarray:
+        return self.stored(index).astype(np.float32) * self.scale
+
+    def stored(self, index) -> np.ndarray:
+        """The uint8 bytes at ``index`` as stored (value = byte x :attr:`scale`), unconverted."""
         try:
-            data = self.dataset[index]
+            return self.dataset[index]
         except OSError as exc:  # a damaged chunk: h5py reads lazily, so this shows only now
             raise _damaged(self.path, exc, f"dataset {self.dataset.name}") from None
-        return data.astype(np.float32) * self.scale
 
     def __array__(self, dtype=None, copy=None) -> np.ndarray:
         out = self[()]

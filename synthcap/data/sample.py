@@ -80,8 +80,9 @@ class Sample:
     Attributes:
         take: the take's constant parts.
         index: frame index in the take.
-        mattes: ``(V, H, W)`` float32 soft foreground occupancy in [0, 1].
-        semantic: ``(V, C, H, W)`` float32 semantic channels, or None.
+        mattes: ``(V, H, W)`` float32 soft foreground occupancy in [0, 1] (from
+            :meth:`Take.sample` with ``stored=True``, a take file's uint8 bytes, value = byte / 255).
+        semantic: ``(V, C, H, W)`` float32 semantic channels (or, as the mattes, bytes), or None.
         rgb: ``(V, H, W, 3)`` uint8, or None. labels: ``(V, H, W)`` uint8 part labels, or None.
         imu_orientation: ``(S, 4)``; imu_acceleration, imu_gyro, imu_magnetometer: ``(S, 3)``;
             imu_valid: ``(S,)`` bool (NaN readings where false).
@@ -197,23 +198,29 @@ class Take:
                     f"take {self.info.name!r}: {name} has shape {arr.shape}, expected {t} frames x {v} views first"
                 )
 
-    def sample(self, t: int) -> Sample:
+    def sample(self, t: int, stored: bool = False) -> Sample:
         """Frame ``t`` (0-based) as a :class:`Sample` (memory-mapped arrays are read into
-        memory); raises IndexError when ``t`` is outside ``[0, num_frames)``."""
+        memory); raises IndexError when ``t`` is outside ``[0, num_frames)``.
+
+        ``stored``: the mattes and semantic channels of a take file read lazily
+        (:func:`~synthcap.data.hdf5_take.open_take`) as its uint8 bytes (value = byte / 255:
+        what the PVH reads fastest, :class:`~synthcap.vision.frame_hull.FrameHull`), not as
+        float32; arrays in memory are given as they are."""
         if not 0 <= t < self.num_frames:
             raise IndexError(f"take {self.info.name!r} has {self.num_frames} frames, asked for frame {t}")
         pick = lambda a: None if a is None else np.asarray(a[t])  # noqa: E731
+        image = lambda a: a.stored(t) if stored and hasattr(a, "stored") else pick(a)  # noqa: E731
         return Sample(
             take=self.info,
             index=t,
-            mattes=pick(self.mattes),
+            mattes=image(self.mattes),
             joints=pick(self.joints),
             imu_orientation=pick(self.imu_orientation),
             imu_acceleration=pick(self.imu_acceleration),
             imu_gyro=pick(self.imu_gyro),
             imu_magnetometer=pick(self.imu_magnetometer),
             imu_valid=pick(self.imu_valid),
-            semantic=pick(self.semantic),
+            semantic=image(self.semantic),
             rgb=pick(self.rgb),
             labels=pick(self.labels),
             joint_orientations=pick(self.joint_orientations),

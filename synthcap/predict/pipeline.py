@@ -642,7 +642,7 @@ class PosePipeline:
         self.start(take)
         if self.vision_process is None or not self.needs_volume:
             for t in range(take.num_frames):
-                yield self.step(take.sample(t))
+                yield self.step(take.sample(t, stored=True))
             return
         if self.parallel:
             raise ConfigError("stream(): a vision process and the parallel IMU thread are alternatives; choose one")
@@ -652,7 +652,7 @@ class PosePipeline:
             for t in range(take.num_frames + 1):
                 with torch.inference_mode():  # not around the yield: the caller's code is not ours
                     if t < take.num_frames:
-                        sample = take.sample(t)
+                        sample = take.sample(t, stored=True)
                         st.next += 1
                         volume, root = self._volume(st, sample)
                         if worker.runs_imu:
@@ -786,13 +786,16 @@ class PosePipeline:
             if st.stored is not None:
                 vol = torch.from_numpy(st.stored["pvh"][start:stop].astype(np.float32))
                 roots.append(np.asarray(st.stored["pvh_centres"][start:stop]))
+                mattes = take.mattes[start:stop]
             else:
-                pairs = [st.hull(take.mattes[t], None if take.semantic is None else take.semantic[t]) for t in range(start, stop)]
+                chunk = [take.sample(t, stored=True) for t in range(start, stop)]  # the file's bytes: read fastest
+                pairs = [st.hull(f.mattes, f.semantic) for f in chunk]
                 vol = torch.stack([p[0] for p in pairs])
                 roots.append(np.stack([p[1] for p in pairs]))
+                mattes = np.stack([f.mattes for f in chunk])
             joints.append(self.nets.pvh_net(self._channels(vol).to(self.device)))
             support.append(hull_support(vol[:, 0], joints[-1].reshape(len(vol), -1, 3), grid_of_record(self.grid),
-                                        views=views_with_foreground(take.mattes[start:stop])))
+                                        views=views_with_foreground(mattes)))
         return torch.cat(joints), np.concatenate(roots), np.concatenate(support)
 
     def _windows(self, lstm: torch.nn.Module, features: torch.Tensor) -> torch.Tensor:

@@ -39,6 +39,7 @@ import numpy as np
 import torch
 
 from synthcap.cameras.model import Camera, CameraArray
+from synthcap.data.hdf5_take import MATTE_SCALE
 from synthcap.validity import JointTrust
 from synthcap.vision.voxel_grid import VoxelGrid
 
@@ -50,11 +51,14 @@ _NEIGHBOURS = np.stack(np.meshgrid(*[np.arange(-1, 2)] * 3, indexing="ij"), -1).
 
 
 def views_with_foreground(mattes: np.ndarray) -> np.ndarray:
-    """``(..., V)`` bool: the views of ``mattes`` ``(..., V, H, W)`` in [0, 1] that show any
-    foreground (a value >= :data:`FOREGROUND`).
+    """``(..., V)`` bool: the views of ``mattes`` ``(..., V, H, W)`` in [0, 1] (or a take file's
+    uint8 bytes, value = byte / 255) that show any foreground (a value >= :data:`FOREGROUND`).
     """
-    m = np.asarray(mattes, np.float32)
-    return m.reshape(m.shape[:-2] + (-1,)).max(axis=-1) >= FOREGROUND
+    m = np.asarray(mattes)
+    top = m.reshape(m.shape[:-2] + (-1,)).max(axis=-1)
+    if m.dtype == np.uint8:  # the largest byte's value, as the take's float32 reading gives it
+        return top.astype(np.float32) * np.float32(MATTE_SCALE) >= FOREGROUND
+    return top.astype(np.float32) >= FOREGROUND
 
 
 def hull_support(occupancy: torch.Tensor | np.ndarray, joints: torch.Tensor | np.ndarray,
