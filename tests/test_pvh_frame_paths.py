@@ -139,6 +139,10 @@ def test_frame_hull_equals_the_direct_engine_on_rendered_frames(take):
         assert float(volume[0].max()) > 0.01 and float(volume[1:].max()) > 0.0  # not empty (studio faults thin the benchmark setting's matte hull)
 
 
+def test_the_byte_scale_is_the_take_files():
+    assert pvh_images.BYTE_SCALE == np.float32(MATTE_SCALE) and pvh_images.BYTE_SCALE.dtype == np.float32
+
+
 def as_read(images: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A take file's bytes of ``images`` (its quantisation) and their float32 reading."""
     stored = quantise(images)

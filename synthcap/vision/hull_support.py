@@ -39,8 +39,8 @@ import numpy as np
 import torch
 
 from synthcap.cameras.model import Camera, CameraArray
-from synthcap.data.hdf5_take import MATTE_SCALE
 from synthcap.validity import JointTrust
+from synthcap.vision.pvh_images import BYTE_SCALE
 from synthcap.vision.voxel_grid import VoxelGrid
 
 SUPPORT_THRESHOLD = 0.1
@@ -57,7 +57,7 @@ def views_with_foreground(mattes: np.ndarray) -> np.ndarray:
     m = np.asarray(mattes)
     top = m.reshape(m.shape[:-2] + (-1,)).max(axis=-1)
     if m.dtype == np.uint8:  # the largest byte's value, as the take's float32 reading gives it
-        return top.astype(np.float32) * np.float32(MATTE_SCALE) >= FOREGROUND
+        return top.astype(np.float32) * BYTE_SCALE >= FOREGROUND
     return top.astype(np.float32) >= FOREGROUND
 
 

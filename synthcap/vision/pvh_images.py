@@ -19,12 +19,15 @@ that fails the check gets the exact check on the values (which accepts ``-0.0``,
 does, and then takes the cell maxima of the values themselves) or its error.
 
 **Bytes** (uint8 groups, the take files' quantisation: byte ``b`` is the value
-``float32(b) * float32(1/255)``, :data:`~synthcap.data.hdf5_take.MATTE_SCALE`, the same number
-as the files' float32 reading gives) need no check (every byte is a value in [0, 1]), and their
+``float32(b) * BYTE_SCALE``, ``float32(1/255)`` as
+:data:`~synthcap.data.hdf5_take.MATTE_SCALE`, the same number as the files' float32 reading
+gives) need no check (every byte is a value in [0, 1]), and their
 cell summary reads a quarter of the bytes. The hulls sample float values: :meth:`HullImages.sampled`
-converts, into a float32 scratch plane, only the pixel boxes a hull asks for (those of the cells
-it samples; each box converted once per frame), so a hull's numbers are those of the float32
-images, bit for bit, without converting the whole frame.
+converts, into a float32 scratch plane per view (:class:`FloatScratch`, shared by the channels
+and kept frame after frame, so it stays in the caches), only the pixel boxes a hull asks for
+(those of the cells it samples; a box held since the plane last held another channel is not
+converted again), so a hull's numbers are those of the float32 images, bit for bit, without
+converting the whole frame.
 """
 
 from __future__ import annotations
@@ -35,7 +38,6 @@ from typing import Sequence
 import numpy as np
 import torch
 
-from synthcap.data.hdf5_take import MATTE_SCALE
 from synthcap.errors import InputFormatError
 
 # Pixels per side of the cells whose occupancy the culling tests read.
@@ -48,8 +50,9 @@ _BITS = {torch.float32: (torch.int32, 0x7F800000, 0x3F800000),
          torch.float64: (torch.int64, 0x7FF0000000000000, 0x3FF0000000000000),
          torch.uint8: (torch.uint8, 0x100, 0xFF)}
 _UNSIGNED = {torch.int32: np.uint32, torch.int64: np.uint64, torch.uint8: np.uint8}
-# The float value of a byte: float32(byte) * BYTE_SCALE (as the take files' float32 reading).
-BYTE_SCALE = np.float32(MATTE_SCALE)
+# The float value of a byte: float32(byte) * BYTE_SCALE, the take files' float32 reading
+# (synthcap.data.hdf5_take.MATTE_SCALE; data reads vision, so the constant is restated here).
+BYTE_SCALE = np.float32(1.0 / 255.0)
 
 
 class FloatScratch:
