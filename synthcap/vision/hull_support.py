@@ -40,6 +40,7 @@ import torch
 
 from synthcap.cameras.model import Camera, CameraArray
 from synthcap.validity import JointTrust
+from synthcap.vision.pvh_images import BYTE_SCALE
 from synthcap.vision.voxel_grid import VoxelGrid
 
 SUPPORT_THRESHOLD = 0.1
@@ -50,11 +51,14 @@ _NEIGHBOURS = np.stack(np.meshgrid(*[np.arange(-1, 2)] * 3, indexing="ij"), -1).
 
 
 def views_with_foreground(mattes: np.ndarray) -> np.ndarray:
-    """``(..., V)`` bool: the views of ``mattes`` ``(..., V, H, W)`` in [0, 1] that show any
-    foreground (a value >= :data:`FOREGROUND`).
+    """``(..., V)`` bool: the views of ``mattes`` ``(..., V, H, W)`` in [0, 1] (or a take file's
+    uint8 bytes, value = byte / 255) that show any foreground (a value >= :data:`FOREGROUND`).
     """
-    m = np.asarray(mattes, np.float32)
-    return m.reshape(m.shape[:-2] + (-1,)).max(axis=-1) >= FOREGROUND
+    m = np.asarray(mattes)
+    top = m.reshape(m.shape[:-2] + (-1,)).max(axis=-1)
+    if m.dtype == np.uint8:  # the largest byte's value, as the take's float32 reading gives it
+        return top.astype(np.float32) * BYTE_SCALE >= FOREGROUND
+    return top.astype(np.float32) >= FOREGROUND
 
 
 def hull_support(occupancy: torch.Tensor | np.ndarray, joints: torch.Tensor | np.ndarray,
