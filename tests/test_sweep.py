@@ -276,6 +276,57 @@ def test_csv_matches_the_commands_run_by_hand(swept, tmp_path, take_contents):
         assert sweep_csv[row]["mpjpe_mm"] == f"{summary[take]['mpjpe_mm']:.2f}"
 
 
+def test_a_data_jobs_takes_are_jobs_of_one_cpu_each(swept, base, tmp_path, monkeypatch, take_contents):
+    """The takes of a data job are engine jobs of their own, one CPU each (made in the engine's
+    workers, no generate pool inside a job), its index a job after them and the cell after the
+    index; the takes and the index are those ``synthcap generate`` of the job's config makes."""
+    submitted = []
+    submit = Engine.submit
+
+    def recording(self, name, fn, *args, cpus=1, gpus=0, after=()):
+        submitted.append((name, cpus, tuple(j.name for j in after)))
+        return submit(self, name, fn, *args, cpus=cpus, gpus=gpus, after=after)
+
+    monkeypatch.setattr(Engine, "submit", recording)
+    spec = spec_from_dict(_spec(base, [{"name": "imu_drift", "values": [8]}], test_overrides={"takes": {"per_motion": 2}}),
+                          str(base["root"] / "spec.toml"))
+    lines: list[str] = []
+    run = run_sweep(spec, tmp_path / "sweep", Engine(processes=True, num_cpus=2), progress=False, log=lines.append)
+    ((cell_id, _),) = run.results.items()
+    key = run.cells[0].test.key
+    takes = (f"take {key} 1/2", f"take {key} 2/2")
+    assert submitted == [("base", 1, ()), *((t, 1, ()) for t in takes), (f"data {key}", 0, takes),
+                         (f"cell {cell_id}", 1, ("base", f"data {key}"))]
+    assert [line for line in lines if line.startswith("data ")][0].startswith(
+        f"data {key}: 2 takes written, 0 kept, 0 from their IMU donor (")
+    hand = tmp_path / "hand"
+    assert synthcap_main(["generate", run.cells[0].test.config_path, "--out", str(hand), "--workers", "2",
+                          "--no-progress"]) == 0
+    folder = Path(run.cells[0].test.folder)
+    names = sorted(p.name for p in hand.glob("*.h5"))
+    assert len(names) == 2 and sorted(p.name for p in folder.glob("*.h5")) == names
+    assert all(take_contents(folder / n) == take_contents(hand / n) for n in names)
+    assert json.loads((folder / "index.json").read_text()) == json.loads((hand / "index.json").read_text())
+
+
+def test_a_take_job_runs_as_a_generate_pool_worker(monkeypatch):
+    """A take job puts its (reused) worker in a generate pool worker's state: one torch thread,
+    one llvmpipe thread, denormals kept, whatever a cell job run there before set."""
+    import torch
+
+    from synthcap.sweep.jobs import _as_a_generate_worker
+
+    monkeypatch.delenv("LP_NUM_THREADS", raising=False)
+    torch.set_num_threads(2)
+    torch.set_flush_denormal(True)  # as a cell job leaves it
+    try:
+        _as_a_generate_worker()
+        assert torch.get_num_threads() == 1 and os.environ["LP_NUM_THREADS"] == "1"
+        assert torch.tensor([1e-40], dtype=torch.float32).item() != 0.0  # a denormal survives
+    finally:
+        torch.set_flush_denormal(False)
+
+
 # ---------------------------------------------------------------------------- resume
 def test_a_killed_sweep_resumes_where_it_stopped(swept, base, local_ray, tmp_path):
     spec_file = tmp_path / "spec.toml"

@@ -1,7 +1,8 @@
 """The jobs of a sweep, each run by the engine (a Ray task or a pool process):
 
-- :func:`make_takes`: a data job: writes its generate config and generates it
-  (:func:`synthcap.synth.generate.generate`, resumable: complete takes are kept);
+- :func:`make_take`: one take of a data job (:func:`synthcap.synth.generate.generate` of that
+  take, in the job's process; resumable: a complete take is kept), its config written first by
+  :func:`write_data_config`; :func:`index_takes` after the job's takes: its ``index.json``;
 - :func:`prepare_base`: the base's training takes and recipe stages, when not yet made
   (as ``scripts/synthetic_benchmark.sh`` or the demo would make them);
 - :func:`run_cell`: a cell: the stages it trains again (:mod:`synthcap.sweep.stages`), then
@@ -15,6 +16,7 @@ Each job shows one progress bar (Ray's when it runs in a Ray worker).
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +37,7 @@ from synthcap.sweep.toml_write import write_toml
 
 @dataclass(frozen=True)
 class JobOptions:
-    """cpus: generate workers and torch threads of a job; device: torch device of training
+    """cpus: generate workers and torch threads of a job (a take job: one); device: torch device of training
     (``cuda`` when the spec gives GPUs); ray_bars: Ray progress bars; progress: bars at all."""
 
     cpus: int = 2
@@ -51,34 +53,71 @@ def _threads(cpus: int) -> None:
     torch.set_flush_denormal(True)  # sparse PVH products give subnormals (synthcap train does the same)
 
 
-def make_takes(job: DataJob, options: JobOptions) -> dict[str, Any]:
-    """Generate the takes of ``job`` into its folder (a job; ``options``: CPUs and bars).
+def write_data_config(job: DataJob) -> int:
+    """Write the generate config of data job ``job`` (its ``config.toml``: ``synthcap generate``
+    of that file makes the same takes) and return the number of takes it plans (run by the
+    sweep's driver before it submits the job's takes, :func:`make_take`)."""
+    from synthcap.synth.generate_config import load_config, plan_takes  # deferred: the simulator's assets
+
+    path = write_toml(job.config_path, job.table, f"generate config of sweep data job {job.key}\n"
+                      f"  synthcap generate {job.config_path} makes these takes")
+    return len(plan_takes(load_config(path)))
+
+
+def _as_a_generate_worker() -> None:
+    """Put this process in the state of a ``synthcap generate`` pool worker before it makes a take:
+    one torch thread, one llvmpipe thread (unless ``LP_NUM_THREADS`` is set), denormals kept (a
+    cell job run before in the same worker flushes them; the takes must not depend on that)."""
+    import torch  # deferred: torch is heavy (the sweep parser imports this module)
+
+    os.environ.setdefault("LP_NUM_THREADS", "1")
+    torch.set_num_threads(1)
+    torch.set_flush_denormal(False)
+
+
+def make_take(job: DataJob, take: int, takes: int, options: JobOptions) -> dict[str, Any]:
+    """Make take ``take`` (take index, from 0) of the ``takes`` that data job ``job`` plans, in this
+    process (a job of one CPU; its config written by :func:`write_data_config`): the take
+    ``synthcap generate`` of the job's config makes, kept when complete and current, made from
+    its IMU donor (``job.donor``'s takes) when it differs from it only in the IMUs.
+
+    The takes of a data job are jobs of their own (not a pool inside one job): the engine's
+    workers, started once, make them and then run the cells, with their imports done.
 
     Returns:
-        ``{"folder", "written", "kept", "reused", "seconds"}``: the folder, the takes written and
-        kept, those of them written from their IMU donor (``job.donor``'s takes), wall seconds.
+        ``{"written", "kept", "reused", "start", "end"}``: the takes written (0 or 1), kept, written
+        from the donor; wall-clock start and end (s since the epoch).
 
     Raises:
-        SynthcapError: a take failed (its name, motion and error).
+        SynthcapError: the take failed (its name, motion and error).
     """
+    start = time.time()
     # deferred: mujoco and cv2 (the simulator) are heavy
     from synthcap.synth.generate import generate
     from synthcap.synth.generate_config import load_config
 
-    start = time.perf_counter()
-    path = write_toml(job.config_path, job.table, f"generate config of sweep data job {job.key}\n"
-                      f"  synthcap generate {job.config_path} makes these takes")
-    config = load_config(path)
+    _as_a_generate_worker()
     bar = ray_bar_class() if options.ray_bars else None
     # in plain processes the bars of several jobs would overwrite each other: Ray's only
-    summary = generate(config, job.folder, workers=options.cpus, progress=options.progress and options.ray_bars,
-                       bar=bar, desc=f"{job.key}: ", in_process=options.cpus == 1,
+    summary = generate(load_config(job.config_path), job.folder, shard=(take, takes),
+                       progress=options.progress and options.ray_bars, bar=bar,
+                       desc=f"{job.key} take {take + 1}/{takes}: ", in_process=True,
                        imu_from=job.donor.folder if job.donor is not None else None)
     if summary.failed:
         name, source, error = summary.failed[0]
         raise SynthcapError(f"data job {job.key}: take {name} (motion {source}) failed: {error}")
-    return {"folder": job.folder, "written": len(summary.written), "kept": len(summary.skipped),
-            "reused": len(summary.reused), "seconds": time.perf_counter() - start}
+    return {"written": len(summary.written), "kept": len(summary.skipped), "reused": len(summary.reused),
+            "start": start, "end": time.time()}
+
+
+def index_takes(job: DataJob) -> dict[str, Any]:
+    """Rebuild ``index.json`` of data job ``job``'s folder from its complete takes (a job, after
+    every take of the job: each take job rewrites the index as it goes, the last word is this
+    one's); ``{"folder", "end"}`` (end: wall clock, s since the epoch)."""
+    from synthcap.synth.generate import write_index  # deferred: h5py
+
+    write_index(job.folder)
+    return {"folder": job.folder, "end": time.time()}
 
 
 def base_checkpoint(spec: SweepSpec) -> str:
@@ -214,4 +253,5 @@ def run_cell(spec: SweepSpec, cell: Cell, options: JobOptions) -> dict[str, Any]
     return result
 
 
-__all__ = ["JobOptions", "base_checkpoint", "make_takes", "prepare_base", "run_cell"]
+__all__ = ["JobOptions", "base_checkpoint", "index_takes", "make_take", "prepare_base", "run_cell",
+           "write_data_config"]

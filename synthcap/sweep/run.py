@@ -36,7 +36,7 @@ from typing import Any, Callable
 
 from synthcap.sweep.cells import Cell, base_stage_tables, base_tables, data_jobs, plan
 from synthcap.job_engine import Engine, progress_bar
-from synthcap.sweep.jobs import JobOptions, make_takes, prepare_base, run_cell
+from synthcap.sweep.jobs import JobOptions, index_takes, make_take, prepare_base, run_cell, write_data_config
 from synthcap.sweep.results import CSV_FILE, read_result, results_csv
 from synthcap.sweep.spec import SweepSpec
 from synthcap.sweep.tables import tables_markdown
@@ -164,9 +164,16 @@ def _run_jobs(spec: SweepSpec, out: Path, engine: Engine, todo: list[Cell], run:
     base = [engine.submit("base", prepare_base, spec, options, cpus=spec.cpus, gpus=spec.gpus)] \
         if spec.base.recipe else []
     data: dict[str, Any] = {}
+    takes_of: dict[str, list[dict]] = {}  # data job key -> its take jobs' results so far
+    key_of: dict[str, str] = {}  # take job name -> its data job's key
     for j in data_jobs(todo):  # a job's IMU donor job comes before it
         after = (data[j.donor.key],) if j.donor is not None and j.donor.generate else ()
-        data[j.key] = engine.submit(f"data {j.key}", make_takes, j, options, cpus=spec.cpus, after=after)
+        n = write_data_config(j)
+        takes = tuple(engine.submit(f"take {j.key} {k + 1}/{n}", make_take, j, k, n, options, cpus=1, after=after)
+                      for k in range(n))
+        takes_of[j.key] = []
+        key_of.update((t.name, j.key) for t in takes)
+        data[j.key] = engine.submit(f"data {j.key}", index_takes, j, cpus=0, after=takes or after)
     cell_jobs = {}
     for cell in todo:
         after = tuple(base) + tuple(data[j.key] for j in cell.data_jobs() if j.generate)
@@ -181,11 +188,20 @@ def _run_jobs(spec: SweepSpec, out: Path, engine: Engine, todo: list[Cell], run:
                 run.computed.append(cell.id)
                 write_outputs(spec, out, run.cells, run.results, final=False)
                 bar.update(1)
+            elif job.name in key_of:
+                takes_of[key_of[job.name]].append(result)
             elif job.name.startswith("data "):
-                log(f"{job.name}: {result['written']} takes written, {result['kept']} kept, {result['reused']} "
-                    f"from their IMU donor ({result['seconds']:.0f} s)")
+                log(_data_line(job.name, takes_of[job.name[len("data "):]], result["end"]))
     finally:
         bar.close()
+
+
+def _data_line(name: str, takes: list[dict], end: float) -> str:
+    """The log line of the finished data job ``name``: its takes' counts (the :func:`make_take`
+    results ``takes``) and its wall seconds, from its first take's start to ``end`` (its index)."""
+    written, kept, reused = (sum(t[k] for t in takes) for k in ("written", "kept", "reused"))
+    seconds = end - min((t["start"] for t in takes), default=end)
+    return f"{name}: {written} takes written, {kept} kept, {reused} from their IMU donor ({seconds:.0f} s)"
 
 
 __all__ = ["PLAN_FILE", "SweepRun", "TABLES_FILE", "base_value", "run_sweep", "write_outputs"]
