@@ -6,8 +6,8 @@ as the user would run them, as CLI subprocesses (each pays its Python start-up a
 
 - ``sweep``: ``synthcap sweep SPEC --out DIR --cpus N --no-progress`` of a one-cell spec
   (axis ``imu_drift`` at ``--drift``, seed 0, the base checkpoint, no recipe: nothing trains),
-  on a local Ray instance (``--engine ray``, the command's default: its start and stop are
-  counted) or in plain processes (``--engine processes``: ``synthcap sweep --processes``);
+  in plain processes (``--engine processes``, the command's default) or on a local Ray instance
+  (``--engine ray``: ``synthcap sweep --ray``; its start and stop are counted);
 - ``by hand``: ``synthcap generate`` of the cell's own test config (the ``config.toml`` the
   sweep writes for its data job, made here from the same plan) with ``--workers N``, then
   ``synthcap predict-rows`` of the spec's pipeline rows and ``synthcap evaluate`` of them (with
@@ -28,7 +28,8 @@ The two sides alternate ``--repeats`` times in ABBA order (sweep first in even r
 by hand first in odd ones; fresh output folders each time) so the host's load hits both alike.
 Every repeat prints the wall seconds of each, the sweep's split (its data jobs, as their log
 lines give them, in whole seconds; its cell jobs, predict + evaluate, from ``result.json``; the
-rest: start-up, the engine's start and stop, the CSV / tables / plots), the by-hand split
+rest: start-up, planning, the engine's start and stop, the CSV / tables / plots; the data
+jobs' seconds run from their first take's start, the workers' imports included), the by-hand split
 (each command's wall, start-up included) and the overhead (sweep / by hand - 1); at the end
 the overhead of all repeats together against the goal. The two must give the same numbers: every take's
 MPJPE and coverage of every row in ``eval/summary.json`` equal, each cell's pooled MPJPE and
@@ -38,16 +39,16 @@ The base checkpoint: ``--checkpoint`` (e.g. the synthetic benchmark's), else the
 base (``training/sweeps/demo.toml``: 4 small training takes, a small raw IMU-LSTM) made once
 in ``--work``/base through the sweep's own base job and kept for later runs.
 
-Usage (defaults: the demo's 2 test takes of 2 s, 2 repeats, local Ray; a few minutes on 2 cores):
+Usage (defaults: the demo's 2 test takes of 2 s, 2 repeats, plain processes; a few minutes on 2 cores):
 
-    MUJOCO_GL=egl .venv/bin/python scripts/bench_sweep.py [--work out/bench_sweep] [--engine ray|processes] [--shared]
+    MUJOCO_GL=egl .venv/bin/python scripts/bench_sweep.py [--work out/bench_sweep] [--engine processes|ray] [--shared]
 
 The synthetic benchmark's 6-take test set (make it first: ``bash scripts/synthetic_benchmark.sh
 out/benchmark``; 8 views at 480x270, 4 s takes: about 10 minutes per side on 2 cores):
 
     MUJOCO_GL=egl .venv/bin/python scripts/bench_sweep.py --test training/benchmark/dataset_test.toml \\
         --takes 6 --frames 240 --checkpoint out/benchmark/train/fusion/checkpoints/last.pt \\
-        --rows "PVH-LSTM" "Solved IMU" "IMU-LSTM" "Dense fusion" --unseen-subjects child
+        --rows "PVH-LSTM" "Solved IMU" "IMU-LSTM" "Dense fusion" --unseen-subjects heavy
 """
 
 from __future__ import annotations
@@ -300,8 +301,8 @@ def main() -> None:
     p.add_argument("--shared", action="store_true",
                    help="also measure a two-cell sweep (imu_drift --drift and 10x it) whose cells share the base "
                    "takes as IMU donors, against the two cells by hand (printed after the one-cell figure)")
-    p.add_argument("--engine", choices=("ray", "processes"), default="ray",
-                   help="the sweep's engine: a local Ray instance (default, as synthcap sweep) or --processes")
+    p.add_argument("--engine", choices=("processes", "ray"), default="processes",
+                   help="the sweep's engine: plain processes (default, as synthcap sweep) or a local Ray instance (--ray)")
     p.add_argument("--cpus", type=int, default=2, help="cores: the sweep's --cpus and the spec's cpus, generate --workers")
     args = p.parse_args()
     if args.repeats < 1 or args.frames < 1 or args.cpus < 1:
@@ -317,10 +318,10 @@ def main() -> None:
     test = test_config(args, work)
     env = {**os.environ, "OMP_NUM_THREADS": str(args.cpus), "MUJOCO_GL": os.environ["MUJOCO_GL"],
            "PYTHONPATH": os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH", "")]))}
-    engine = ["--processes"] if args.engine == "processes" else []
+    engine = ["--ray"] if args.engine == "ray" else []
     takes = len(read_config_file(test, "generator config")["motions"])
     print(f"cells       seed 0, {takes} test takes of {args.frames} frames ({test}), rows {', '.join(args.rows)}; "
-          f"sweep engine: {'plain processes' if engine else 'local Ray'}, {args.cpus} CPUs")
+          f"sweep engine: {'local Ray' if engine else 'plain processes'}, {args.cpus} CPUs")
     measure(args, "one cell", write_spec(args, work / "spec.toml", test, checkpoint, [args.drift]), env, engine)
     if args.shared:
         shared = work / "shared"

@@ -89,7 +89,7 @@ def _start_local_ray(ray: Any, num_cpus: int, tries: int = 2) -> None:
             if attempt == tries:
                 raise SynthcapError(f"a local Ray instance of {num_cpus} CPUs did not start in {tries} tries "
                                     f"({type(exc).__name__}: {exc}); if this machine is busy, rerun later, or run "
-                                    f"the jobs in plain processes without Ray (--processes)") from exc
+                                    f"the jobs in plain processes without Ray (synthcap sweep without --ray, --processes)") from exc
 
 
 @dataclass

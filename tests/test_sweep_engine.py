@@ -50,3 +50,26 @@ def test_a_local_ray_start_that_times_out_is_tried_again_then_named():
     with pytest.raises(SynthcapError, match=r"did not start in 2 tries .*timed out during startup.*--processes"):
         _start_local_ray(never, 2)
     assert never.inits == 2
+
+
+@pytest.mark.parametrize("flags, engine", [([], (None, True)), (["--processes"], (None, True)), (["--ray"], (None, False)),
+                                           (["--ray", "auto"], ("auto", False)),
+                                           (["--ray", "10.0.0.1:6379"], ("10.0.0.1:6379", False))])
+def test_synthcap_sweep_runs_plain_processes_unless_ray_is_asked_for(flags, engine, tmp_path):
+    """No flag: plain processes (a local Ray instance costs its start and ran the takes slower on
+    a small machine); --ray alone: a local Ray instance; --ray auto / ADDRESS: a cluster."""
+    from synthcap.cli import build_parser
+    from synthcap.sweep.cli import engine_from_args
+
+    made = engine_from_args(build_parser().parse_args(["sweep", "spec.toml", "--out", str(tmp_path), *flags]))
+    assert (made.address, made.processes) == engine
+
+
+def test_synthcap_sweep_refuses_ray_and_processes_together(tmp_path):
+    from synthcap.cli import build_parser
+    from synthcap.errors import ConfigError
+    from synthcap.sweep.cli import engine_from_args
+
+    args = build_parser().parse_args(["sweep", "spec.toml", "--out", str(tmp_path), "--ray", "--processes"])
+    with pytest.raises(ConfigError, match="leave out --ray"):
+        engine_from_args(args)

@@ -1,10 +1,12 @@
-"""``synthcap sweep SPEC.toml --out DIR [--ray auto|ADDRESS] [--processes] [--cpus N]``: run a
+"""``synthcap sweep SPEC.toml --out DIR [--ray [auto|ADDRESS]] [--processes] [--cpus N]``: run a
 robustness / ablation sweep (:mod:`synthcap.sweep`) and write its CSV, tables and plots.
 
-Engines: no flag starts a local Ray instance on this machine (``--cpus``: its size, default
-the available cores); ``--ray auto`` joins the Ray cluster this machine belongs to (``ray start``),
-``--ray HOST:PORT`` / ``ray://HOST:PORT`` a given one; ``--processes`` runs the jobs in plain
-processes of this machine, without Ray.
+Engines: no flag (or ``--processes``) runs the jobs in plain processes of this machine (``--cpus``:
+the pool's size, default the available cores); ``--ray`` alone starts a local Ray instance
+instead, ``--ray auto`` joins the Ray cluster this machine belongs to (``ray start``), ``--ray
+HOST:PORT`` / ``ray://HOST:PORT`` a given one. Plain processes are the local default because
+a local Ray instance costs its start (seconds of its own processes' start-up on a small machine)
+and runs the same takes slower there (``scripts/bench_sweep.py``, README "Benchmarks").
 
 The job (:func:`run_sweep_command`); its parser is :mod:`synthcap.cli.sweep`.
 """
@@ -13,15 +15,25 @@ from __future__ import annotations
 
 import argparse
 
+from synthcap.errors import ConfigError
 from synthcap.sweep.cells import data_jobs, plan
 from synthcap.job_engine import Engine
 from synthcap.sweep.run import run_sweep
 from synthcap.sweep.spec import load_spec
 
 
-def engine_from_args(args: argparse.Namespace):
-    """The :class:`~synthcap.job_engine.Engine` the parsed ``args`` ask for (``--ray``, ``--processes``, ``--cpus``)."""
-    return Engine(address=args.ray, processes=args.processes, num_cpus=args.cpus)
+def engine_from_args(args: argparse.Namespace) -> Engine:
+    """The :class:`~synthcap.job_engine.Engine` the parsed ``args`` ask for: plain processes without
+    ``--ray``; with it a local Ray instance (``--ray`` alone) or a cluster (``auto`` / an address).
+
+    Raises:
+        ConfigError: ``--ray`` and ``--processes`` together.
+    """
+    if args.ray is not None and args.processes:
+        raise ConfigError("--processes runs plain processes on this machine: leave out --ray (or --processes)")
+    if args.ray is None:
+        return Engine(processes=True, num_cpus=args.cpus)
+    return Engine(address=None if args.ray == "local" else args.ray, num_cpus=args.cpus)
 
 
 def run_sweep_command(args: argparse.Namespace) -> int:

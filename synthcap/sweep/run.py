@@ -3,7 +3,10 @@
 :func:`run_sweep` plans the cells (:mod:`synthcap.sweep.cells`), keeps those whose
 ``result.json`` is there with the same definition, and submits the rest: the base job (when
 the spec has a recipe), the data jobs the remaining cells need, and one job per cell after
-its data jobs and the base job. Each job declares the spec's ``cpus`` (and a cell its ``gpus``).
+its data jobs and the base job. A data job is one job per take (one CPU each: the engine's
+workers make the takes, as a generate pool's workers would, and run the cells after with their
+imports done) and an index job after them (no CPU); the base and cell jobs declare the spec's
+``cpus`` (and ``gpus``).
 ``results.csv`` is rewritten after each finished cell; at the end ``tables.md``
 (:mod:`synthcap.sweep.tables`), ``plots/mpjpe_<axis>.png`` and, for axes that change the
 IMUs, ``plots/time_since_calibration.png`` (:mod:`synthcap.sweep.plots`). A killed sweep
