@@ -222,7 +222,7 @@ class HullImages:
         out = HullImages([self.plane(c) for c in channels], check=False)
         occupied, ones = self.occupied(), self.ones()
         out._summary = [(occupied[:, c : c + 1], ones[:, c : c + 1]) for c in channels]
-        out._integral = self.integral()[..., list(channels)].contiguous()
+        out._integral = self.integral_rows()[:, list(channels)].contiguous()
         out._parent = self, list(channels)
         return out
 
@@ -251,15 +251,24 @@ class HullImages:
     def integral(self) -> torch.Tensor:
         """``(V, hc + 1, wc + 1, C)`` integral image over the pixel cells of :meth:`occupied`
         (a box of cells is empty in channel c iff its four corners sum to 0); float32, whose
-        integers are exact up to 2^24 cells, for ``embedding_bag``'s weighted sums."""
+        integers are exact up to 2^24 cells, for ``embedding_bag``'s weighted sums. A view of
+        :meth:`integral_rows`."""
+        V, C, hc, wc = self.occupied().shape
+        return self.integral_rows()[:-1].view(V, hc + 1, wc + 1, C)
+
+    def integral_rows(self) -> torch.Tensor:
+        """``(V (hc + 1) (wc + 1) + 1, C)`` float32: the rows of :meth:`integral` (C order: view,
+        corner row, corner column), then one row of ones (a box test pointed at it, as
+        ``(ones, 0, 0, 0)`` with signs ``+ + - -``, counts 1: never empty)."""
         if self._integral is None:
             occupied = self.occupied().permute(0, 2, 3, 1)  # (V, hc, wc, C)
             V, hc, wc, C = occupied.shape
+            rows = torch.zeros((V * (hc + 1) * (wc + 1) + 1, C), dtype=torch.float32, device=occupied.device)
             # Sums over the cells above and left of each corner, in int32 along the channel-last
             # layout (exact in float32: integers below 2^24).
-            integral = torch.zeros((V, hc + 1, wc + 1, C), dtype=torch.float32, device=occupied.device)
-            integral[:, 1:, 1:] = occupied.to(torch.int32).cumsum(1).cumsum(2)
-            self._integral = integral
+            rows[:-1].view(V, hc + 1, wc + 1, C)[:, 1:, 1:] = occupied.to(torch.int32).cumsum(1).cumsum(2)
+            rows[-1] = 1.0
+            self._integral = rows
         return self._integral
 
     def _summarise(self) -> list[tuple[torch.Tensor, torch.Tensor]]:

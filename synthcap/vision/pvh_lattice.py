@@ -126,14 +126,17 @@ class LatticeTables:
         dtype: the dtype of the stored grid_sample coordinates (the images').
         device: the torch device of the tables.
         min_views: views that must see a point for it to count (``"ignore"``; 0: no test).
+        mode: the outside rule's mode (``"ignore"`` or ``"empty"``), which decides the culling
+            tests (:meth:`_append`).
         fine: the tables of the cells these cells are made of (a coarse level): its culling
             rows are then combined from theirs (the same boxes, no projection of their points
             again); None: a fine level.
     """
 
     def __init__(self, cams: CameraArray, step: np.ndarray, cell: int, dtype: torch.dtype, device: torch.device,
-                 min_views: int = 0, fine: "LatticeTables | None" = None):
+                 min_views: int = 0, mode: str = "ignore", fine: "LatticeTables | None" = None):
         self.cams, self.cell, self.device, self.min_views, self.fine = cams, int(cell), device, min_views, fine
+        self.mode = mode
         self.step = torch.as_tensor(step, dtype=torch.float64, device=device)
         self.V = len(cams)
         self.W, self.H = int(cams.width[0]), int(cams.height[0])
@@ -141,11 +144,12 @@ class LatticeTables:
         n = self.cell**3
         self.local = _cube(self.cell, device)
         V = self.V
-        # Per cell and view: the corners of its box in the integral images, and whether the
-        # view fails to see all / any of its points (0 / 1 as float: added to / multiplied by
-        # the box counts); per cell: whether fewer than min_views views see any point.
+        # Per cell and view: the four rows of HullImages.integral_rows its culling test sums
+        # (signs + + - -: the box's corners, or a count of 0 / 1 where the rule decides, see
+        # _append), its box and whether the view fails to see all / sees any of its points;
+        # per cell: whether fewer than min_views views see any point.
         # A coarse level also keeps its fine cells' rows ("children", C order).
-        shapes = {"corners": ((V, 4), torch.int64, 0), "bounds": ((V, 4), torch.int64, 0), "not_all": ((V,), torch.float32, 0),
+        shapes = {"tests": ((V, 4), torch.int64, 0), "bounds": ((V, 4), torch.int64, 0), "not_all": ((V,), torch.float32, 0),
                   "any_seen": ((V,), torch.float32, 0), "too_few": ((), torch.bool, 0)}
         if fine is not None:
             shapes["children"] = (((self.cell // fine.cell) ** 3,), torch.int64, 0)
@@ -203,14 +207,28 @@ class LatticeTables:
                 extra: dict[str, torch.Tensor] | None = None) -> torch.Tensor:
         """Rows for cells with pixel-cell boxes ``bounds (N, V, 4)`` (u0, v0, u1, v1) and
         ``not_all`` / ``any_seen (N, V)`` bool (and the ``extra`` columns of a coarse level);
-        returns their row ids."""
+        returns their row ids.
+
+        The culling test of a cell in a channel is then one rule: some view's test sums to 0
+        (:meth:`LatticeEngine._culled`). A view's test sums the corners of its box in the
+        views' integral images (:meth:`HullImages.integral_rows`, signs + + - -: the box's
+        occupied pixel cells), except where the outside rule decides: ``"ignore"``, a view
+        that does not see every point never culls (the row of ones: 1) and a cell that fewer
+        than ``min_views`` views see is culled (every test at the always-0 corner row 0);
+        ``"empty"``, a view that sees none of its points culls it (row 0: 0)."""
         u0, v0, u1, v1 = bounds.unbind(-1)
-        # Corners of the box in the views' integral images (HullImages.integral), signs + + - -.
         view = torch.arange(self.V, device=self.device) * ((self.hc + 1) * (self.wc + 1))
         at = lambda v, u: view + v * (self.wc + 1) + u  # noqa: E731
-        corners = torch.stack([at(v1, u1), at(v0, u0), at(v0, u1), at(v1, u0)], -1)  # (N, V, 4)
-        return self.cull.append({"corners": corners, "bounds": bounds, "not_all": not_all.float(),
-                                 "any_seen": any_seen.float(), "too_few": any_seen.sum(1) < self.min_views, **(extra or {})})
+        tests = torch.stack([at(v1, u1), at(v0, u0), at(v0, u1), at(v1, u0)], -1)  # (N, V, 4)
+        too_few = any_seen.sum(1) < self.min_views
+        if self.mode == "ignore":
+            ones = torch.tensor([self.V * (self.hc + 1) * (self.wc + 1), 0, 0, 0], device=self.device)
+            tests = torch.where(not_all[..., None], ones, tests)
+            tests = torch.where(too_few[:, None, None], 0, tests)
+        else:
+            tests = torch.where(any_seen[..., None], tests, 0)
+        return self.cull.append({"tests": tests, "bounds": bounds, "not_all": not_all.float(),
+                                 "any_seen": any_seen.float(), "too_few": too_few, **(extra or {})})
 
     def _add_points(self, rows: torch.Tensor, cells: torch.Tensor) -> None:
         pixels, seen = self._pixels(cells)
@@ -337,7 +355,7 @@ class LatticeEngine:
         if key not in self._tables:
             counted = self.min_views if self.mode == "ignore" else 0
             fine = self.tables(device, dtype) if factor > 1 else None
-            self._tables[key] = LatticeTables(self.cams, self.step, self.cell * factor, dtype, device, counted, fine)
+            self._tables[key] = LatticeTables(self.cams, self.step, self.cell * factor, dtype, device, counted, self.mode, fine)
         return self._tables[key]
 
     def memory_bytes(self) -> int:
@@ -379,7 +397,7 @@ class LatticeEngine:
         lo = [f // self.cell for f in first]
         hi = [(f + n - 1) // self.cell for f, n in zip(first, self.grid.fine_shape)]
         total = C * int(np.prod([b - a + 1 for a, b in zip(lo, hi)]))
-        integral = images.integral()
+        integral = images.integral_rows()
         cells, culling = self._candidates(t, dtype, first, lo, hi, integral)
         if len(cells) == 0:
             return empty(), snapped[0], 0.0
@@ -496,20 +514,16 @@ class LatticeEngine:
 
     def _culled(self, culling: "_CullRows", integral: torch.Tensor) -> torch.Tensor:
         """``(M, C)`` True where the cells are provably 0 in the channel (module docstring,
-        step 1); ``integral (V, hc + 1, wc + 1, C)``."""
-        corners = culling.corners  # (M * V, 4) into the integral images
+        step 1): some view's test (:meth:`LatticeTables._append`) sums to 0 in the channel;
+        ``integral``: :meth:`HullImages.integral_rows` ``(R, C)``."""
+        tests = culling.tests  # (M * V, 4) rows of the integral
         C = integral.shape[-1]
-        # The occupied pixel cells in each box, as the signed sum of its four corners.
         if C == 1:
-            sums = integral.reshape(-1).index_select(0, corners.reshape(-1)).reshape(corners.shape)
-            count = torch.mv(sums, self._signs(1, integral)[0])[:, None]
+            sums = integral.reshape(-1).index_select(0, tests.reshape(-1)).reshape(tests.shape)
+            count = torch.mv(sums, self._signs(1, integral)[0])
         else:
-            count = F.embedding_bag(corners, integral.reshape(-1, C), mode="sum",
-                                    per_sample_weights=self._signs(len(corners), integral))
-        count = count.reshape(len(culling.rows), -1, C)
-        if self.mode == "ignore":  # culled by an empty view that sees all points, or too few views
-            return ((count + culling.not_all[..., None]) == 0).any(1) | culling.too_few[:, None]
-        return ((count * culling.any_seen[..., None]) == 0).any(1)  # or by a view that sees no point
+            count = F.embedding_bag(tests, integral, mode="sum", per_sample_weights=self._signs(len(tests), integral))
+        return count.reshape(len(culling.rows), -1, C).amin(1) == 0
 
     def _signs(self, bags: int, like: torch.Tensor) -> torch.Tensor:
         """``(bags, 4)`` contiguous corner signs (+1, +1, -1, -1) of ``like``'s dtype and device."""
@@ -521,13 +535,13 @@ class LatticeEngine:
 
 
 class _CullRows:
-    """The culling data of table ``rows (M,)`` (see :class:`LatticeTables`): ``corners
+    """The culling data of table ``rows (M,)`` (see :class:`LatticeTables`): ``tests
     (M * V, 4)``, ``not_all``, ``any_seen`` ``(M, V)``, ``too_few (M,)``."""
 
     def __init__(self, t: LatticeTables, rows: torch.Tensor):
         data = t.cull.data
         self.rows = rows
-        self.corners = data["corners"].index_select(0, rows).reshape(-1, 4)
+        self.tests = data["tests"].index_select(0, rows).reshape(-1, 4)
         self.not_all, self.any_seen, self.too_few = (data[k].index_select(0, rows) for k in ("not_all", "any_seen", "too_few"))
 
 

@@ -1,0 +1,108 @@
+"""The lattice engine's culling tests (one rule: some view's test sums to 0), the images'
+integral rows they read, and the centring's blob step (bounding box, heaviest blob)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from scipy import ndimage
+
+from synthcap.cameras import load_rig
+from synthcap.cameras.model import CameraArray
+from synthcap.vision.centring import MatteCentring, _box
+from synthcap.vision.pvh_images import PIXEL_CELL, HullImages
+from synthcap.vision.pvh_lattice import LatticeEngine, _CullRows
+from synthcap.vision.voxel_grid import VoxelGrid
+
+W, H = 64, 36
+
+
+@pytest.fixture(scope="module")
+def cams():
+    return load_rig("totalcapture", W, H)
+
+
+def sparse_images(views: int, channels: int, seed: int = 0) -> np.ndarray:
+    """``(V, C, H, W)`` float32: a few non-zero pixels per plane."""
+    rng = np.random.default_rng(seed)
+    images = np.zeros((views, channels, H, W), np.float32)
+    mask = rng.random(images.shape) < 0.01
+    images[mask] = rng.uniform(0.1, 1.0, int(mask.sum()))
+    return images
+
+
+def test_integral_rows_end_with_a_row_of_ones_and_hold_the_integral():
+    images = HullImages([torch.as_tensor(sparse_images(3, 4))])
+    occupied = images.occupied().permute(0, 2, 3, 1).numpy().astype(np.int64)  # (V, hc, wc, C)
+    V, hc, wc, C = occupied.shape
+    expected = np.zeros((V, hc + 1, wc + 1, C))
+    expected[:, 1:, 1:] = occupied.cumsum(1).cumsum(2)
+    rows = images.integral_rows()
+    assert rows.shape == (V * (hc + 1) * (wc + 1) + 1, C) and rows.dtype == torch.float32
+    assert torch.equal(rows[-1], torch.ones(C))
+    assert np.array_equal(images.integral().numpy(), expected)
+    assert torch.equal(images.select([2, 0]).integral_rows(), rows[:, [2, 0]])
+
+
+@pytest.mark.parametrize("mode,min_views", [("ignore", 3), ("ignore", 6), ("empty", 0)])
+def test_culling_tests_apply_the_outside_rule(cams, mode, min_views):
+    """:meth:`LatticeEngine._culled` equals the rule spelt out on the cells' boxes: culled in
+    channel c where a view that sees all points (``"ignore"``; ``"empty"``: any view, one that
+    sees none culling) has no occupied pixel cell of c in its box, or fewer than ``min_views``
+    views see any point (``"ignore"``)."""
+    grid = VoxelGrid(resolution=12, size=2.0, supersample=2)
+    engine = LatticeEngine(CameraArray.from_cameras(list(cams)), grid, mode, min_views)
+    images = HullImages([torch.as_tensor(sparse_images(len(cams), 3, seed=4))])
+    t = engine.tables(images.device, images.dtype)
+    lo, hi = torch.tensor([-12, -12, 0]), torch.tensor([12, 12, 20])
+    rows = t.cull_rows(lo, hi).reshape(-1)
+    culling = _CullRows(t, rows)
+    culled = engine._culled(culling, images.integral_rows()).numpy()
+    occupied = images.occupied().numpy()  # (V, C, hc, wc)
+    bounds = t.cull.data["bounds"].index_select(0, rows).numpy()  # (M, V, 4) u0, v0, u1, v1
+    not_all, any_seen = culling.not_all.numpy() > 0, culling.any_seen.numpy() > 0
+    expected = np.zeros_like(culled)
+    for m in range(len(rows)):
+        for v in range(len(cams)):
+            u0, v0, u1, v1 = bounds[m, v]
+            empty = ~occupied[v, :, v0:v1, u0:u1].any(axis=(1, 2))
+            tests = (not not_all[m, v]) if mode == "ignore" else True
+            expected[m] |= (empty & tests) | (mode == "empty" and not any_seen[m, v])
+        if mode == "ignore" and any_seen[m].sum() < min_views:
+            expected[m] = True
+    assert expected.any() and not expected.all()
+    assert np.array_equal(culled, expected)
+    assert bounds.max() <= max(-(-W // PIXEL_CELL), -(-H // PIXEL_CELL))
+
+
+def test_box_is_the_bounding_box():
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        mask = rng.random((9, 7, 5)) < rng.uniform(0.0, 0.05)
+        box = _box(mask)
+        if not mask.any():
+            assert box is None
+            continue
+        where = np.nonzero(mask)
+        assert box == tuple(slice(int(w.min()), int(w.max()) + 1) for w in where)
+
+
+def test_centre_is_the_heaviest_blobs_centroid(cams):
+    """Two blobs, the smaller heavier: its weighted centroid (blob masses as ndimage.sum's)."""
+    centring = MatteCentring(cams)
+    occupancy = np.zeros(centring.grid.shape, np.float32)
+    occupancy[10:14, 10:14, 5:9] = 0.6  # 64 voxels, mass 38.4
+    occupancy[40:43, 20:23, 3:6] = 0.99  # 27 voxels, mass 26.7
+    occupancy[41, 21, 4] = 1.0
+    occupancy[50:52, 30:32, 10] = 0.9
+    occupancy[50:52, 30:32, 12] = 0.4  # below the threshold: not part of any blob
+    blobs, count = ndimage.label(occupancy > 0.5, structure=np.ones((3, 3, 3)))
+    heaviest = int(np.argmax(ndimage.sum(occupancy.astype(np.float64), blobs, index=np.arange(1, count + 1)))) + 1
+    origin = np.array([0.0, 0.0, 1.25])
+    centre, found, size = centring._centre(occupancy, origin)
+    blob = blobs == heaviest
+    w = occupancy[blob].astype(np.float64)
+    expected = (w[:, None] * (centring.offsets[blob] + origin)).sum(0) / w.sum()
+    assert found and size == 64 and np.allclose(centre[:2], expected[:2], rtol=0, atol=1e-12)
+    assert centre[2] == centring.config.z_height
