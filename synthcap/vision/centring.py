@@ -118,7 +118,7 @@ class MatteCentring:
         # Label within the box of the foreground (the same blobs, in the same raster order).
         blobs, count = ndimage.label(foreground[box], structure=np.ones((3, 3, 3)))
         occupancy = occupancy[box].astype(np.float64)
-        mass = ndimage.sum(occupancy, blobs, index=np.arange(1, count + 1))
+        mass = np.bincount(blobs.ravel(), weights=occupancy.ravel())[1:]  # per blob: ndimage.sum's own bincount
         blob = blobs == int(np.argmax(mass)) + 1
         w = occupancy[blob]
         points = self.offsets[box][blob] + origin
@@ -131,14 +131,15 @@ class MatteCentring:
 
 
 def _box(mask: np.ndarray) -> tuple[slice, ...] | None:
-    """The bounding box of the True voxels of ``mask (X, Y, Z)`` as slices; None if there are none."""
-    box = []
-    for axis in range(mask.ndim):
-        hit = np.flatnonzero(mask.any(axis=tuple(a for a in range(mask.ndim) if a != axis)))
-        if not len(hit):
-            return None
-        box.append(slice(int(hit[0]), int(hit[-1]) + 1))
-    return tuple(box)
+    """The bounding box of the True voxels of ``mask (X, Y, Z)`` as slices; None if there are none.
+    (One pass over the mask for x and y, then one over the columns of that box for z.)"""
+    columns = mask.any(axis=2)
+    xs, ys = np.flatnonzero(columns.any(axis=1)), np.flatnonzero(columns.any(axis=0))
+    if not len(xs):
+        return None
+    x, y = slice(int(xs[0]), int(xs[-1]) + 1), slice(int(ys[0]), int(ys[-1]) + 1)
+    zs = np.flatnonzero(mask[x, y].any(axis=(0, 1)))
+    return x, y, slice(int(zs[0]), int(zs[-1]) + 1)
 
 
 def centres_from_roots(roots: np.ndarray, z: float | None = 1.0) -> np.ndarray:
