@@ -146,10 +146,11 @@ class LatticeTables:
         V = self.V
         # Per cell and view: the four rows of HullImages.integral_rows its culling test sums
         # (signs + + - -: the box's corners, or a count of 0 / 1 where the rule decides, see
-        # _append), its box and whether the view fails to see all / sees any of its points;
+        # _append; view-major, so that the views' counts of a set of cells are rows reduced
+        # elementwise), its box and whether the view fails to see all / sees any of its points;
         # per cell: whether fewer than min_views views see any point.
         # A coarse level also keeps its fine cells' rows ("children", C order).
-        shapes = {"tests": ((V, 4), torch.int64, 0), "bounds": ((V, 4), torch.int64, 0), "not_all": ((V,), torch.float32, 0),
+        shapes = {"tests": ((V, 4), torch.int64, 1), "bounds": ((V, 4), torch.int64, 0), "not_all": ((V,), torch.float32, 0),
                   "any_seen": ((V,), torch.float32, 0), "too_few": ((), torch.bool, 0)}
         if fine is not None:
             shapes["children"] = (((self.cell // fine.cell) ** 3,), torch.int64, 0)
@@ -227,7 +228,7 @@ class LatticeTables:
             tests = torch.where(too_few[:, None, None], 0, tests)
         else:
             tests = torch.where(any_seen[..., None], tests, 0)
-        return self.cull.append({"tests": tests, "bounds": bounds, "not_all": not_all.float(),
+        return self.cull.append({"tests": tests.transpose(0, 1), "bounds": bounds, "not_all": not_all.float(),
                                  "any_seen": any_seen.float(), "too_few": too_few, **(extra or {})})
 
     def _add_points(self, rows: torch.Tensor, cells: torch.Tensor) -> None:
@@ -516,14 +517,15 @@ class LatticeEngine:
         """``(M, C)`` True where the cells are provably 0 in the channel (module docstring,
         step 1): some view's test (:meth:`LatticeTables._append`) sums to 0 in the channel;
         ``integral``: :meth:`HullImages.integral_rows` ``(R, C)``."""
-        tests = culling.tests  # (M * V, 4) rows of the integral
+        tests = culling.tests  # (V * M, 4) rows of the integral, view-major
         C = integral.shape[-1]
         if C == 1:
             sums = integral.reshape(-1).index_select(0, tests.reshape(-1)).reshape(tests.shape)
             count = torch.mv(sums, self._signs(1, integral)[0])
         else:
             count = F.embedding_bag(tests, integral, mode="sum", per_sample_weights=self._signs(len(tests), integral))
-        return count.reshape(len(culling.rows), -1, C).amin(1) == 0
+        M = len(culling.rows)
+        return (count.reshape(-1, M * C).amin(0) == 0).reshape(M, C)  # over the views: rows, elementwise
 
     def _signs(self, bags: int, like: torch.Tensor) -> torch.Tensor:
         """``(bags, 4)`` contiguous corner signs (+1, +1, -1, -1) of ``like``'s dtype and device."""
@@ -536,13 +538,20 @@ class LatticeEngine:
 
 class _CullRows:
     """The culling data of table ``rows (M,)`` (see :class:`LatticeTables`): ``tests
-    (M * V, 4)``, ``not_all``, ``any_seen`` ``(M, V)``, ``too_few (M,)``."""
+    (V * M, 4)`` (view-major); ``not_all``, ``any_seen`` ``(M, V)`` and ``too_few (M,)`` gathered when first
+    read (the culling reads only the tests)."""
 
     def __init__(self, t: LatticeTables, rows: torch.Tensor):
-        data = t.cull.data
+        self._data = t.cull.data
         self.rows = rows
-        self.tests = data["tests"].index_select(0, rows).reshape(-1, 4)
-        self.not_all, self.any_seen, self.too_few = (data[k].index_select(0, rows) for k in ("not_all", "any_seen", "too_few"))
+        self.tests = self._data["tests"].index_select(1, rows).reshape(-1, 4)
+
+    def __getattr__(self, name: str) -> torch.Tensor:
+        if name not in ("not_all", "any_seen", "too_few"):
+            raise AttributeError(name)
+        value = self._data[name].index_select(0, self.rows)
+        setattr(self, name, value)
+        return value
 
 
 class _Box:
@@ -563,6 +572,7 @@ class _Box:
             lo.append(min(cells_lo[k], s * i0 + offset))
             hi.append(max(cells_hi[k], s * i1 + offset + len(weights)))
         self.empty = any(i0 > i1 for i0, i1 in self.out)
+        self._lo = lo
         self.lo = torch.tensor(lo, device=device)
         self.shape = tuple(b - a for a, b in zip(lo, hi))
         self.values = torch.zeros((C, *self.shape), dtype=dtype, device=device)
@@ -579,10 +589,13 @@ class _Box:
         """Pool the box axis by axis (Eq. 8) into the voxels it reaches of ``out (C, X, Y, Z)``."""
         s, vol = self.grid.supersample, self.values
         for axis, ((offset, weights), (i0, i1)) in enumerate(zip(self.bands, self.out)):
-            start, count = s * i0 + offset - int(self.lo[axis]), i1 - i0 + 1
-            index = [slice(None)] * 4
-            index[axis + 1] = slice(None, None, s)
-            taps = [vol.narrow(axis + 1, start + t, s * (count - 1) + 1)[tuple(index)] for t in range(len(weights))]
+            start, count = s * i0 + offset - self._lo[axis], i1 - i0 + 1
+            # The taps of every output voxel: (..., count, ..., T) windows of stride s (views).
+            windows = vol.narrow(axis + 1, start, s * (count - 1) + len(weights)).unfold(axis + 1, len(weights), s)
+            if len(weights) == 1 and weights[0] == 1.0:  # one tap of weight 1 (no supersampling): the values
+                vol = windows[..., 0]
+                continue
+            taps = windows.unbind(-1)
             acc = taps[0] * float(weights[0])
             for w, tap in zip(weights[1:], taps[1:]):
                 acc.add_(tap, alpha=float(w))
