@@ -12,7 +12,7 @@ from synthcap.cameras import load_rig
 from synthcap.cameras.model import CameraArray
 from synthcap.vision.centring import MatteCentring, _box
 from synthcap.vision.pvh_images import PIXEL_CELL, HullImages
-from synthcap.vision.pvh_lattice import LatticeEngine, _CullRows
+from synthcap.vision.pvh_lattice import LatticeEngine, _channel_boxes, _CullRows
 from synthcap.vision.voxel_grid import VoxelGrid
 
 W, H = 64, 36
@@ -106,3 +106,19 @@ def test_centre_is_the_heaviest_blobs_centroid(cams):
     expected = (w[:, None] * (centring.offsets[blob] + origin)).sum(0) / w.sum()
     assert found and size == 64 and np.allclose(centre[:2], expected[:2], rtol=0, atol=1e-12)
     assert centre[2] == centring.config.z_height
+
+
+def test_channel_boxes_are_the_unions_of_their_cells_boxes():
+    rng = np.random.default_rng(3)
+    counts = [3, 0, 1, 5, 0]
+    lo = rng.integers(0, 20, (sum(counts), 4, 2))
+    bounds = np.concatenate([lo, lo + rng.integers(0, 6, lo.shape)], -1)  # (K, V, 4) u0, v0, u1, v1
+    boxes = _channel_boxes(bounds, counts)
+    starts = np.cumsum([0] + counts)
+    for c, n in enumerate(counts):
+        if not n:
+            assert boxes[c] is None
+            continue
+        part = bounds[starts[c] : starts[c + 1]]
+        assert boxes[c] == np.concatenate([part[..., :2].min(0), part[..., 2:].max(0)], -1).tolist()
+    assert _channel_boxes(bounds[:0], [0, 0]) == [None, None]

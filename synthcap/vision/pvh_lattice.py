@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import math
 from collections import OrderedDict
 
 import numpy as np
@@ -397,7 +398,7 @@ class LatticeEngine:
         # The frame's cells lo..hi per axis (python ints: a few values, many small ops otherwise).
         lo = [f // self.cell for f in first]
         hi = [(f + n - 1) // self.cell for f, n in zip(first, self.grid.fine_shape)]
-        total = C * int(np.prod([b - a + 1 for a, b in zip(lo, hi)]))
+        total = C * math.prod(b - a + 1 for a, b in zip(lo, hi))
         integral = images.integral_rows()
         cells, culling = self._candidates(t, dtype, first, lo, hi, integral)
         if len(cells) == 0:
@@ -419,9 +420,11 @@ class LatticeEngine:
         ones = images.ones().T.tolist()  # per channel and view
         # Per channel: its cells (in order: those seen whole first) and how many are seen whole.
         counts, splits = alive.sum(0).tolist(), alive[:n_full].sum(0).tolist()
-        members = torch.nonzero(alive.T)[:, 1].split(counts)
+        grouped = torch.nonzero(alive.T)[:, 1]  # the cells of each channel in turn
+        members = grouped.split(counts)
         # Bytes are converted in the pixel boxes of each channel's cells only (their union per view).
-        bounds = t.cull.data["bounds"].index_select(0, rows).numpy() if images.quantised else None
+        boxes = _channel_boxes(t.cull.data["bounds"].index_select(0, rows.index_select(0, grouped)).numpy(), counts) \
+            if images.quantised else [None] * C
         for channels in images.group_channels():  # one box per channel group (channels of one producer)
             some = torch.nonzero(alive[:, channels.start : channels.stop].any(1)).flatten()
             box = _Box(self.grid, self.bands, corners.index_select(0, some), self.cell, len(channels), dtype, device) if len(some) else None
@@ -430,8 +433,7 @@ class LatticeEngine:
             flat = box.flat(corners - box.lo)[:, None] + box.flat(t.local)  # (K, n) the cells' points in the box
             for k, c in enumerate(channels):
                 if counts[c]:
-                    boxes = None if bounds is None else _union_boxes(bounds[members[c].numpy()])
-                    values = self._channel(images, c, boxes, data, prow.index_select(0, members[c]), splits[c], ones[c], plan)
+                    values = self._channel(images, c, boxes[c], data, prow.index_select(0, members[c]), splits[c], ones[c], plan)
                     box.scatter(k, flat.index_select(0, members[c]).flatten(), values)
             box.pool_into(occupancy[channels.start : channels.stop])
         return occupancy, snapped[0], sum(counts) / total
@@ -604,10 +606,18 @@ class _Box:
         out[:, x0 : x1 + 1, y0 : y1 + 1, z0 : z1 + 1] = vol
 
 
-def _union_boxes(bounds: np.ndarray) -> list[list[int]]:
-    """Per view the pixel-cell box ``[u0, v0, u1, v1]`` holding the boxes ``bounds (K, V, 4)``
-    of K cells (:class:`LatticeTables`' culling rows: the taps of the points the view sees)."""
-    return np.concatenate([bounds[..., :2].min(0), bounds[..., 2:].max(0)], -1).tolist()
+def _channel_boxes(bounds: np.ndarray, counts: list[int]) -> list[list[list[int]] | None]:
+    """Per channel, per view the pixel-cell box ``[u0, v0, u1, v1]`` holding the boxes of the
+    channel's cells (None for a channel without cells), from ``bounds (sum(counts), V, 4)``: the
+    culling rows' boxes (:class:`LatticeTables`: the taps of the points the view sees) of the
+    cells of each channel in turn, ``counts[c]`` of channel ``c``."""
+    starts = np.cumsum([0] + counts[:-1])[np.asarray(counts) > 0]
+    if not len(starts):
+        return [None] * len(counts)
+    union = np.concatenate([np.minimum.reduceat(bounds[..., :2], starts, axis=0),
+                            np.maximum.reduceat(bounds[..., 2:], starts, axis=0)], -1).tolist()
+    boxes = iter(union)
+    return [next(boxes) if n else None for n in counts]
 
 
 def _runs(skip: list[bool]) -> list[tuple[int, int]]:
