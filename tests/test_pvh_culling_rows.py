@@ -122,3 +122,21 @@ def test_channel_boxes_are_the_unions_of_their_cells_boxes():
         part = bounds[starts[c] : starts[c + 1]]
         assert boxes[c] == np.concatenate([part[..., :2].min(0), part[..., 2:].max(0)], -1).tolist()
     assert _channel_boxes(bounds[:0], [0, 0]) == [None, None]
+
+
+@pytest.mark.parametrize("min_views", [3, 9])
+def test_full_cells_are_those_every_view_sees_whole(cams, min_views):
+    """The culling rows' ``full``: every view sees every point of the cell and that counts
+    (``min_views`` at most the views), as the point tables' seen / counted say."""
+    grid = VoxelGrid(resolution=12, size=2.0, supersample=2)
+    engine = LatticeEngine(CameraArray.from_cameras(list(cams)), grid, "ignore", min_views)
+    t = engine.tables(torch.device("cpu"), torch.float32)
+    rows = t.cull_rows(torch.tensor([-14, -14, 0]), torch.tensor([14, 14, 20])).reshape(-1)
+    cells = torch.nonzero(t.slot >= 0) + t.origin
+    rows = t.slot[(cells - t.origin).unbind(1)]
+    prow = t.point_rows(rows, cells)
+    seen = t.points.data["seen"].index_select(1, prow)  # (V, K, n)
+    counted = t.points.data["counted"].index_select(0, prow)  # (K, n)
+    expected = seen.all(2).all(0) & (counted == 1).all(1)
+    full = t.cull.data["full"].index_select(0, rows)
+    assert torch.equal(full, expected) and (bool(full.any()) == (min_views <= len(cams))) and not bool(full.all())

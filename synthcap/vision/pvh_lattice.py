@@ -149,15 +149,16 @@ class LatticeTables:
         # (signs + + - -: the box's corners, or a count of 0 / 1 where the rule decides, see
         # _append; view-major, so that the views' counts of a set of cells are rows reduced
         # elementwise), its box and whether the view fails to see all / sees any of its points;
-        # per cell: whether fewer than min_views views see any point.
+        # per cell: whether fewer than min_views views see any point, and whether every view
+        # sees every point and that counts ("full": its samples need no outside rule).
         # A coarse level also keeps its fine cells' rows ("children", C order).
         shapes = {"tests": ((V, 4), torch.int64, 1), "bounds": ((V, 4), torch.int64, 0), "not_all": ((V,), torch.float32, 0),
-                  "any_seen": ((V,), torch.float32, 0), "too_few": ((), torch.bool, 0)}
+                  "any_seen": ((V,), torch.float32, 0), "too_few": ((), torch.bool, 0), "full": ((), torch.bool, 0)}
         if fine is not None:
             shapes["children"] = (((self.cell // fine.cell) ** 3,), torch.int64, 0)
         self.cull = _Growing(shapes, device)
         self.points = _Growing({"coords": ((V, n, 2), dtype, 1), "seen": ((V, n), torch.bool, 1),
-                                "counted": ((n,), dtype, 0), "full": ((), torch.bool, 0)}, device)
+                                "counted": ((n,), dtype, 0)}, device)
         self.origin = torch.zeros(3, dtype=torch.int64, device=device)
         self.slot = torch.full((0, 0, 0), -1, dtype=torch.int64, device=device)  # cell -> cull row
         self.point_row = torch.empty(0, dtype=torch.int64, device=device)  # cull row -> points row
@@ -229,8 +230,9 @@ class LatticeTables:
             tests = torch.where(too_few[:, None, None], 0, tests)
         else:
             tests = torch.where(any_seen[..., None], tests, 0)
+        full = ~not_all.any(1) if self.V >= self.min_views else torch.zeros_like(too_few)
         return self.cull.append({"tests": tests.transpose(0, 1), "bounds": bounds, "not_all": not_all.float(),
-                                 "any_seen": any_seen.float(), "too_few": too_few, **(extra or {})})
+                                 "any_seen": any_seen.float(), "too_few": too_few, "full": full, **(extra or {})})
 
     def _add_points(self, rows: torch.Tensor, cells: torch.Tensor) -> None:
         pixels, seen = self._pixels(cells)
@@ -240,8 +242,7 @@ class LatticeTables:
         scale = torch.tensor([2.0 / self.W, 2.0 / self.H], dtype=pixels.dtype, device=self.device)
         coords = torch.where(seen[..., None], (pixels + 0.5) * scale - 1.0, 0.0).to(dtype)
         counted = (seen.sum(0) >= self.min_views).to(dtype)
-        full = seen.flatten(start_dim=2).all(2).all(0) & (counted == 1).all(1)  # every view sees every point
-        self.point_row[rows] = self.points.append({"coords": coords, "seen": seen, "counted": counted, "full": full})
+        self.point_row[rows] = self.points.append({"coords": coords, "seen": seen, "counted": counted})
 
     def cull_rows(self, lo: torch.Tensor, hi: torch.Tensor) -> torch.Tensor:
         """The culling-table rows of the lattice cells from ``lo`` to ``hi`` (``(3,)`` int64 cell
@@ -400,20 +401,22 @@ class LatticeEngine:
         hi = [(f + n - 1) // self.cell for f, n in zip(first, self.grid.fine_shape)]
         total = C * math.prod(b - a + 1 for a, b in zip(lo, hi))
         integral = images.integral_rows()
-        cells, culling = self._candidates(t, dtype, first, lo, hi, integral)
+        cells, culling, sorted_full = self._candidates(t, dtype, first, lo, hi, integral)
         if len(cells) == 0:
             return empty(), snapped[0], 0.0
         alive = ~self._culled(culling, integral)  # (M, C)
         keep = torch.nonzero(alive.any(1)).flatten()
-        cells, rows, alive = (x.index_select(0, keep) for x in (cells, culling.rows, alive))
-        if len(cells) == 0:
+        if len(keep) == 0:
             return empty(), snapped[0], 0.0
-        prow = t.point_rows(rows, cells)
         # Cells every view sees whole first: their samples need no outside rule.
-        full = t.points.data["full"].index_select(0, prow)
-        order = torch.argsort(~full, stable=True)
-        cells, prow, alive, rows = (x.index_select(0, order) for x in (cells, prow, alive, rows))
-        n_full = int(full.sum())
+        if sorted_full is not None:  # the candidates come so, the first sorted_full of them whole
+            n_full = int(torch.searchsorted(keep, sorted_full))
+        else:
+            full = t.cull.data["full"].index_select(0, culling.rows.index_select(0, keep))
+            keep = keep.index_select(0, torch.argsort(~full, stable=True))
+            n_full = int(full.sum())
+        cells, rows, alive = (x.index_select(0, keep) for x in (cells, culling.rows, alive))
+        prow = t.point_rows(rows, cells)
         data = t.points.data  # after point_rows, which may grow the tables
         corners = cells * self.cell - torch.tensor(first, device=device)  # (K, 3) fine index of each cell's first point
         occupancy = empty()
@@ -470,12 +473,14 @@ class LatticeEngine:
         return product
 
     def _candidates(self, t: LatticeTables, dtype: torch.dtype, first: tuple[int, ...], lo: list[int], hi: list[int],
-                    integral: torch.Tensor) -> tuple[torch.Tensor, "_CullRows | None"]:
+                    integral: torch.Tensor) -> tuple[torch.Tensor, "_CullRows | None", int | None]:
         """Cells ``(M, 3)`` of the frame's cells ``lo..hi`` that lie in coarse cells some
-        channel keeps, and their culling data. The frame's coarse rows do not depend on the
+        channel keeps, their culling data, and how many of them, first, every view sees whole
+        (None: not sorted so). The frame's coarse rows do not depend on the
         images: cached per grid position (a grid that does not move, like the centring's,
         reuses them every frame); at a position seen before with at most
-        :data:`ONE_LEVEL_CELLS` cells, all the frame's cells are candidates (one level)."""
+        :data:`ONE_LEVEL_CELLS` cells, all the frame's cells are candidates (one level), those
+        every view sees whole first."""
         key = (t.device, dtype, first)
         if key in self._whole:
             return self._whole[key]
@@ -485,9 +490,11 @@ class LatticeEngine:
             cells = lo_t + _box_offsets(tuple(shape), t.device)
             rows = t.cull_rows(lo_t, hi_t).reshape(-1)
             keep = torch.nonzero(~self._never_kept(_CullRows(t, rows))).flatten()
+            full = t.cull.data["full"].index_select(0, rows[keep])
+            keep = keep.index_select(0, torch.argsort(~full, stable=True))
             if len(self._whole) >= 8:
                 self._whole.clear()
-            self._whole[key] = cells[keep], (_CullRows(t, rows[keep]) if len(keep) else None)
+            self._whole[key] = cells[keep], (_CullRows(t, rows[keep]) if len(keep) else None), int(full.sum())
             return self._whole[key]
         coarse = self.tables(t.device, dtype, self.coarse)
         # Coarse cells: every frame looks at the same number per axis (enough for any alignment).
@@ -506,7 +513,7 @@ class LatticeEngine:
         inside = ((children >= torch.tensor(lo, device=t.device)) & (children <= torch.tensor(hi, device=t.device))).all(1)
         inside = torch.nonzero(inside).flatten()
         cells = children.index_select(0, inside)
-        return cells, (_CullRows(t, rows.index_select(0, inside)) if len(cells) else None)
+        return cells, (_CullRows(t, rows.index_select(0, inside)) if len(cells) else None), None
 
     def _never_kept(self, culling: "_CullRows") -> torch.Tensor:
         """``(M,)`` True where the cells are culled whatever the images: fewer than ``min_views``
