@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import math
 from collections import OrderedDict
 
 import numpy as np
@@ -126,14 +127,17 @@ class LatticeTables:
         dtype: the dtype of the stored grid_sample coordinates (the images').
         device: the torch device of the tables.
         min_views: views that must see a point for it to count (``"ignore"``; 0: no test).
+        mode: the outside rule's mode (``"ignore"`` or ``"empty"``), which decides the culling
+            tests (:meth:`_append`).
         fine: the tables of the cells these cells are made of (a coarse level): its culling
             rows are then combined from theirs (the same boxes, no projection of their points
             again); None: a fine level.
     """
 
     def __init__(self, cams: CameraArray, step: np.ndarray, cell: int, dtype: torch.dtype, device: torch.device,
-                 min_views: int = 0, fine: "LatticeTables | None" = None):
+                 min_views: int = 0, mode: str = "ignore", fine: "LatticeTables | None" = None):
         self.cams, self.cell, self.device, self.min_views, self.fine = cams, int(cell), device, min_views, fine
+        self.mode = mode
         self.step = torch.as_tensor(step, dtype=torch.float64, device=device)
         self.V = len(cams)
         self.W, self.H = int(cams.width[0]), int(cams.height[0])
@@ -141,17 +145,20 @@ class LatticeTables:
         n = self.cell**3
         self.local = _cube(self.cell, device)
         V = self.V
-        # Per cell and view: the corners of its box in the integral images, and whether the
-        # view fails to see all / any of its points (0 / 1 as float: added to / multiplied by
-        # the box counts); per cell: whether fewer than min_views views see any point.
+        # Per cell and view: the four rows of HullImages.integral_rows its culling test sums
+        # (signs + + - -: the box's corners, or a count of 0 / 1 where the rule decides, see
+        # _append; view-major, so that the views' counts of a set of cells are rows reduced
+        # elementwise), its box and whether the view fails to see all / sees any of its points;
+        # per cell: whether fewer than min_views views see any point, and whether every view
+        # sees every point and that counts ("full": its samples need no outside rule).
         # A coarse level also keeps its fine cells' rows ("children", C order).
-        shapes = {"corners": ((V, 4), torch.int64, 0), "bounds": ((V, 4), torch.int64, 0), "not_all": ((V,), torch.float32, 0),
-                  "any_seen": ((V,), torch.float32, 0), "too_few": ((), torch.bool, 0)}
+        shapes = {"tests": ((V, 4), torch.int64, 1), "bounds": ((V, 4), torch.int64, 0), "not_all": ((V,), torch.float32, 0),
+                  "any_seen": ((V,), torch.float32, 0), "too_few": ((), torch.bool, 0), "full": ((), torch.bool, 0)}
         if fine is not None:
             shapes["children"] = (((self.cell // fine.cell) ** 3,), torch.int64, 0)
         self.cull = _Growing(shapes, device)
         self.points = _Growing({"coords": ((V, n, 2), dtype, 1), "seen": ((V, n), torch.bool, 1),
-                                "counted": ((n,), dtype, 0), "full": ((), torch.bool, 0)}, device)
+                                "counted": ((n,), dtype, 0)}, device)
         self.origin = torch.zeros(3, dtype=torch.int64, device=device)
         self.slot = torch.full((0, 0, 0), -1, dtype=torch.int64, device=device)  # cell -> cull row
         self.point_row = torch.empty(0, dtype=torch.int64, device=device)  # cull row -> points row
@@ -203,14 +210,29 @@ class LatticeTables:
                 extra: dict[str, torch.Tensor] | None = None) -> torch.Tensor:
         """Rows for cells with pixel-cell boxes ``bounds (N, V, 4)`` (u0, v0, u1, v1) and
         ``not_all`` / ``any_seen (N, V)`` bool (and the ``extra`` columns of a coarse level);
-        returns their row ids."""
+        returns their row ids.
+
+        The culling test of a cell in a channel is then one rule: some view's test sums to 0
+        (:meth:`LatticeEngine._culled`). A view's test sums the corners of its box in the
+        views' integral images (:meth:`HullImages.integral_rows`, signs + + - -: the box's
+        occupied pixel cells), except where the outside rule decides: ``"ignore"``, a view
+        that does not see every point never culls (the row of ones: 1) and a cell that fewer
+        than ``min_views`` views see is culled (every test at the always-0 corner row 0);
+        ``"empty"``, a view that sees none of its points culls it (row 0: 0)."""
         u0, v0, u1, v1 = bounds.unbind(-1)
-        # Corners of the box in the views' integral images (HullImages.integral), signs + + - -.
         view = torch.arange(self.V, device=self.device) * ((self.hc + 1) * (self.wc + 1))
         at = lambda v, u: view + v * (self.wc + 1) + u  # noqa: E731
-        corners = torch.stack([at(v1, u1), at(v0, u0), at(v0, u1), at(v1, u0)], -1)  # (N, V, 4)
-        return self.cull.append({"corners": corners, "bounds": bounds, "not_all": not_all.float(),
-                                 "any_seen": any_seen.float(), "too_few": any_seen.sum(1) < self.min_views, **(extra or {})})
+        tests = torch.stack([at(v1, u1), at(v0, u0), at(v0, u1), at(v1, u0)], -1)  # (N, V, 4)
+        too_few = any_seen.sum(1) < self.min_views
+        if self.mode == "ignore":
+            ones = torch.tensor([self.V * (self.hc + 1) * (self.wc + 1), 0, 0, 0], device=self.device)
+            tests = torch.where(not_all[..., None], ones, tests)
+            tests = torch.where(too_few[:, None, None], 0, tests)
+        else:
+            tests = torch.where(any_seen[..., None], tests, 0)
+        full = ~not_all.any(1) if self.V >= self.min_views else torch.zeros_like(too_few)
+        return self.cull.append({"tests": tests.transpose(0, 1), "bounds": bounds, "not_all": not_all.float(),
+                                 "any_seen": any_seen.float(), "too_few": too_few, "full": full, **(extra or {})})
 
     def _add_points(self, rows: torch.Tensor, cells: torch.Tensor) -> None:
         pixels, seen = self._pixels(cells)
@@ -220,8 +242,7 @@ class LatticeTables:
         scale = torch.tensor([2.0 / self.W, 2.0 / self.H], dtype=pixels.dtype, device=self.device)
         coords = torch.where(seen[..., None], (pixels + 0.5) * scale - 1.0, 0.0).to(dtype)
         counted = (seen.sum(0) >= self.min_views).to(dtype)
-        full = seen.flatten(start_dim=2).all(2).all(0) & (counted == 1).all(1)  # every view sees every point
-        self.point_row[rows] = self.points.append({"coords": coords, "seen": seen, "counted": counted, "full": full})
+        self.point_row[rows] = self.points.append({"coords": coords, "seen": seen, "counted": counted})
 
     def cull_rows(self, lo: torch.Tensor, hi: torch.Tensor) -> torch.Tensor:
         """The culling-table rows of the lattice cells from ``lo`` to ``hi`` (``(3,)`` int64 cell
@@ -337,7 +358,7 @@ class LatticeEngine:
         if key not in self._tables:
             counted = self.min_views if self.mode == "ignore" else 0
             fine = self.tables(device, dtype) if factor > 1 else None
-            self._tables[key] = LatticeTables(self.cams, self.step, self.cell * factor, dtype, device, counted, fine)
+            self._tables[key] = LatticeTables(self.cams, self.step, self.cell * factor, dtype, device, counted, self.mode, fine)
         return self._tables[key]
 
     def memory_bytes(self) -> int:
@@ -378,31 +399,35 @@ class LatticeEngine:
         # The frame's cells lo..hi per axis (python ints: a few values, many small ops otherwise).
         lo = [f // self.cell for f in first]
         hi = [(f + n - 1) // self.cell for f, n in zip(first, self.grid.fine_shape)]
-        total = C * int(np.prod([b - a + 1 for a, b in zip(lo, hi)]))
-        integral = images.integral()
-        cells, culling = self._candidates(t, dtype, first, lo, hi, integral)
+        total = C * math.prod(b - a + 1 for a, b in zip(lo, hi))
+        integral = images.integral_rows()
+        cells, culling, sorted_full = self._candidates(t, dtype, first, lo, hi, integral)
         if len(cells) == 0:
             return empty(), snapped[0], 0.0
         alive = ~self._culled(culling, integral)  # (M, C)
         keep = torch.nonzero(alive.any(1)).flatten()
-        cells, rows, alive = (x.index_select(0, keep) for x in (cells, culling.rows, alive))
-        if len(cells) == 0:
+        if len(keep) == 0:
             return empty(), snapped[0], 0.0
-        prow = t.point_rows(rows, cells)
         # Cells every view sees whole first: their samples need no outside rule.
-        full = t.points.data["full"].index_select(0, prow)
-        order = torch.argsort(~full, stable=True)
-        cells, prow, alive, rows = (x.index_select(0, order) for x in (cells, prow, alive, rows))
-        n_full = int(full.sum())
+        if sorted_full is not None:  # the candidates come so, the first sorted_full of them whole
+            n_full = int(torch.searchsorted(keep, sorted_full))
+        else:
+            full = t.cull.data["full"].index_select(0, culling.rows.index_select(0, keep))
+            keep = keep.index_select(0, torch.argsort(~full, stable=True))
+            n_full = int(full.sum())
+        cells, rows, alive = (x.index_select(0, keep) for x in (cells, culling.rows, alive))
+        prow = t.point_rows(rows, cells)
         data = t.points.data  # after point_rows, which may grow the tables
         corners = cells * self.cell - torch.tensor(first, device=device)  # (K, 3) fine index of each cell's first point
         occupancy = empty()
         ones = images.ones().T.tolist()  # per channel and view
         # Per channel: its cells (in order: those seen whole first) and how many are seen whole.
         counts, splits = alive.sum(0).tolist(), alive[:n_full].sum(0).tolist()
-        members = torch.nonzero(alive.T)[:, 1].split(counts)
+        grouped = torch.nonzero(alive.T)[:, 1]  # the cells of each channel in turn
+        members = grouped.split(counts)
         # Bytes are converted in the pixel boxes of each channel's cells only (their union per view).
-        bounds = t.cull.data["bounds"].index_select(0, rows).numpy() if images.quantised else None
+        boxes = _channel_boxes(t.cull.data["bounds"].index_select(0, rows.index_select(0, grouped)).numpy(), counts) \
+            if images.quantised else [None] * C
         for channels in images.group_channels():  # one box per channel group (channels of one producer)
             some = torch.nonzero(alive[:, channels.start : channels.stop].any(1)).flatten()
             box = _Box(self.grid, self.bands, corners.index_select(0, some), self.cell, len(channels), dtype, device) if len(some) else None
@@ -411,8 +436,7 @@ class LatticeEngine:
             flat = box.flat(corners - box.lo)[:, None] + box.flat(t.local)  # (K, n) the cells' points in the box
             for k, c in enumerate(channels):
                 if counts[c]:
-                    boxes = None if bounds is None else _union_boxes(bounds[members[c].numpy()])
-                    values = self._channel(images, c, boxes, data, prow.index_select(0, members[c]), splits[c], ones[c], plan)
+                    values = self._channel(images, c, boxes[c], data, prow.index_select(0, members[c]), splits[c], ones[c], plan)
                     box.scatter(k, flat.index_select(0, members[c]).flatten(), values)
             box.pool_into(occupancy[channels.start : channels.stop])
         return occupancy, snapped[0], sum(counts) / total
@@ -449,12 +473,14 @@ class LatticeEngine:
         return product
 
     def _candidates(self, t: LatticeTables, dtype: torch.dtype, first: tuple[int, ...], lo: list[int], hi: list[int],
-                    integral: torch.Tensor) -> tuple[torch.Tensor, "_CullRows | None"]:
+                    integral: torch.Tensor) -> tuple[torch.Tensor, "_CullRows | None", int | None]:
         """Cells ``(M, 3)`` of the frame's cells ``lo..hi`` that lie in coarse cells some
-        channel keeps, and their culling data. The frame's coarse rows do not depend on the
+        channel keeps, their culling data, and how many of them, first, every view sees whole
+        (None: not sorted so). The frame's coarse rows do not depend on the
         images: cached per grid position (a grid that does not move, like the centring's,
         reuses them every frame); at a position seen before with at most
-        :data:`ONE_LEVEL_CELLS` cells, all the frame's cells are candidates (one level)."""
+        :data:`ONE_LEVEL_CELLS` cells, all the frame's cells are candidates (one level), those
+        every view sees whole first."""
         key = (t.device, dtype, first)
         if key in self._whole:
             return self._whole[key]
@@ -464,9 +490,11 @@ class LatticeEngine:
             cells = lo_t + _box_offsets(tuple(shape), t.device)
             rows = t.cull_rows(lo_t, hi_t).reshape(-1)
             keep = torch.nonzero(~self._never_kept(_CullRows(t, rows))).flatten()
+            full = t.cull.data["full"].index_select(0, rows[keep])
+            keep = keep.index_select(0, torch.argsort(~full, stable=True))
             if len(self._whole) >= 8:
                 self._whole.clear()
-            self._whole[key] = cells[keep], (_CullRows(t, rows[keep]) if len(keep) else None)
+            self._whole[key] = cells[keep], (_CullRows(t, rows[keep]) if len(keep) else None), int(full.sum())
             return self._whole[key]
         coarse = self.tables(t.device, dtype, self.coarse)
         # Coarse cells: every frame looks at the same number per axis (enough for any alignment).
@@ -485,7 +513,7 @@ class LatticeEngine:
         inside = ((children >= torch.tensor(lo, device=t.device)) & (children <= torch.tensor(hi, device=t.device))).all(1)
         inside = torch.nonzero(inside).flatten()
         cells = children.index_select(0, inside)
-        return cells, (_CullRows(t, rows.index_select(0, inside)) if len(cells) else None)
+        return cells, (_CullRows(t, rows.index_select(0, inside)) if len(cells) else None), None
 
     def _never_kept(self, culling: "_CullRows") -> torch.Tensor:
         """``(M,)`` True where the cells are culled whatever the images: fewer than ``min_views``
@@ -496,20 +524,17 @@ class LatticeEngine:
 
     def _culled(self, culling: "_CullRows", integral: torch.Tensor) -> torch.Tensor:
         """``(M, C)`` True where the cells are provably 0 in the channel (module docstring,
-        step 1); ``integral (V, hc + 1, wc + 1, C)``."""
-        corners = culling.corners  # (M * V, 4) into the integral images
+        step 1): some view's test (:meth:`LatticeTables._append`) sums to 0 in the channel;
+        ``integral``: :meth:`HullImages.integral_rows` ``(R, C)``."""
+        tests = culling.tests  # (V * M, 4) rows of the integral, view-major
         C = integral.shape[-1]
-        # The occupied pixel cells in each box, as the signed sum of its four corners.
         if C == 1:
-            sums = integral.reshape(-1).index_select(0, corners.reshape(-1)).reshape(corners.shape)
-            count = torch.mv(sums, self._signs(1, integral)[0])[:, None]
+            sums = integral.reshape(-1).index_select(0, tests.reshape(-1)).reshape(tests.shape)
+            count = torch.mv(sums, self._signs(1, integral)[0])
         else:
-            count = F.embedding_bag(corners, integral.reshape(-1, C), mode="sum",
-                                    per_sample_weights=self._signs(len(corners), integral))
-        count = count.reshape(len(culling.rows), -1, C)
-        if self.mode == "ignore":  # culled by an empty view that sees all points, or too few views
-            return ((count + culling.not_all[..., None]) == 0).any(1) | culling.too_few[:, None]
-        return ((count * culling.any_seen[..., None]) == 0).any(1)  # or by a view that sees no point
+            count = F.embedding_bag(tests, integral, mode="sum", per_sample_weights=self._signs(len(tests), integral))
+        M = len(culling.rows)
+        return (count.reshape(-1, M * C).amin(0) == 0).reshape(M, C)  # over the views: rows, elementwise
 
     def _signs(self, bags: int, like: torch.Tensor) -> torch.Tensor:
         """``(bags, 4)`` contiguous corner signs (+1, +1, -1, -1) of ``like``'s dtype and device."""
@@ -521,14 +546,21 @@ class LatticeEngine:
 
 
 class _CullRows:
-    """The culling data of table ``rows (M,)`` (see :class:`LatticeTables`): ``corners
-    (M * V, 4)``, ``not_all``, ``any_seen`` ``(M, V)``, ``too_few (M,)``."""
+    """The culling data of table ``rows (M,)`` (see :class:`LatticeTables`): ``tests
+    (V * M, 4)`` (view-major); ``not_all``, ``any_seen`` ``(M, V)`` and ``too_few (M,)`` gathered when first
+    read (the culling reads only the tests)."""
 
     def __init__(self, t: LatticeTables, rows: torch.Tensor):
-        data = t.cull.data
+        self._data = t.cull.data
         self.rows = rows
-        self.corners = data["corners"].index_select(0, rows).reshape(-1, 4)
-        self.not_all, self.any_seen, self.too_few = (data[k].index_select(0, rows) for k in ("not_all", "any_seen", "too_few"))
+        self.tests = self._data["tests"].index_select(1, rows).reshape(-1, 4)
+
+    def __getattr__(self, name: str) -> torch.Tensor:
+        if name not in ("not_all", "any_seen", "too_few"):
+            raise AttributeError(name)
+        value = self._data[name].index_select(0, self.rows)
+        setattr(self, name, value)
+        return value
 
 
 class _Box:
@@ -549,6 +581,7 @@ class _Box:
             lo.append(min(cells_lo[k], s * i0 + offset))
             hi.append(max(cells_hi[k], s * i1 + offset + len(weights)))
         self.empty = any(i0 > i1 for i0, i1 in self.out)
+        self._lo = lo
         self.lo = torch.tensor(lo, device=device)
         self.shape = tuple(b - a for a, b in zip(lo, hi))
         self.values = torch.zeros((C, *self.shape), dtype=dtype, device=device)
@@ -565,10 +598,13 @@ class _Box:
         """Pool the box axis by axis (Eq. 8) into the voxels it reaches of ``out (C, X, Y, Z)``."""
         s, vol = self.grid.supersample, self.values
         for axis, ((offset, weights), (i0, i1)) in enumerate(zip(self.bands, self.out)):
-            start, count = s * i0 + offset - int(self.lo[axis]), i1 - i0 + 1
-            index = [slice(None)] * 4
-            index[axis + 1] = slice(None, None, s)
-            taps = [vol.narrow(axis + 1, start + t, s * (count - 1) + 1)[tuple(index)] for t in range(len(weights))]
+            start, count = s * i0 + offset - self._lo[axis], i1 - i0 + 1
+            # The taps of every output voxel: (..., count, ..., T) windows of stride s (views).
+            windows = vol.narrow(axis + 1, start, s * (count - 1) + len(weights)).unfold(axis + 1, len(weights), s)
+            if len(weights) == 1 and weights[0] == 1.0:  # one tap of weight 1 (no supersampling): the values
+                vol = windows[..., 0]
+                continue
+            taps = windows.unbind(-1)
             acc = taps[0] * float(weights[0])
             for w, tap in zip(weights[1:], taps[1:]):
                 acc.add_(tap, alpha=float(w))
@@ -577,10 +613,18 @@ class _Box:
         out[:, x0 : x1 + 1, y0 : y1 + 1, z0 : z1 + 1] = vol
 
 
-def _union_boxes(bounds: np.ndarray) -> list[list[int]]:
-    """Per view the pixel-cell box ``[u0, v0, u1, v1]`` holding the boxes ``bounds (K, V, 4)``
-    of K cells (:class:`LatticeTables`' culling rows: the taps of the points the view sees)."""
-    return np.concatenate([bounds[..., :2].min(0), bounds[..., 2:].max(0)], -1).tolist()
+def _channel_boxes(bounds: np.ndarray, counts: list[int]) -> list[list[list[int]] | None]:
+    """Per channel, per view the pixel-cell box ``[u0, v0, u1, v1]`` holding the boxes of the
+    channel's cells (None for a channel without cells), from ``bounds (sum(counts), V, 4)``: the
+    culling rows' boxes (:class:`LatticeTables`: the taps of the points the view sees) of the
+    cells of each channel in turn, ``counts[c]`` of channel ``c``."""
+    starts = np.cumsum([0] + counts[:-1])[np.asarray(counts) > 0]
+    if not len(starts):
+        return [None] * len(counts)
+    union = np.concatenate([np.minimum.reduceat(bounds[..., :2], starts, axis=0),
+                            np.maximum.reduceat(bounds[..., 2:], starts, axis=0)], -1).tolist()
+    boxes = iter(union)
+    return [next(boxes) if n else None for n in counts]
 
 
 def _runs(skip: list[bool]) -> list[tuple[int, int]]:
