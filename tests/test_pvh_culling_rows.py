@@ -45,6 +45,71 @@ def test_integral_rows_end_with_a_row_of_ones_and_hold_the_integral():
     assert torch.equal(images.select([2, 0]).integral_rows(), rows[:, [2, 0]])
 
 
+def box_sums(rows: torch.Tensor, V: int, hc: int, wc: int, box: list[int], view: int) -> torch.Tensor:
+    """The occupied pixel cells of pixel-cell ``box`` (u0, v0, u1, v1) of ``view`` per channel, from
+    integral rows ``rows`` (the four corners, signs + + - -)."""
+    corners = rows[:-1].view(V, hc + 1, wc + 1, -1)[view]
+    u0, v0, u1, v1 = box
+    return corners[v1, u1] + corners[v0, u0] - corners[v0, u1] - corners[v1, u0]
+
+
+def test_bytes_are_summarised_in_the_region_asked_for_and_grow_with_it():
+    """Bytes: the integral rows asked for in a region (per view a box of pixel cells) hold
+    every box in it exactly, the cells outside it are not read (a byte there changes nothing)
+    until a larger region is asked for; the planes of ones are whole-plane facts either way;
+    float images are summarised whole (they are checked whole)."""
+    rng = np.random.default_rng(7)
+    values = sparse_images(3, 4, seed=5)
+    values[1, 2] = 1.0  # a plane of ones
+    stored = np.round(values * 255).astype(np.uint8)
+    V, C = stored.shape[:2]
+    hc, wc = -(-H // PIXEL_CELL), W // PIXEL_CELL
+    region = np.array([[1, 0, 5, 3], [2, 1, 8, 5], [4, 4, 4, 5]])  # the last view's box is empty
+    whole = HullImages([stored[:, :1], stored[:, 1:]])
+    outside = stored.copy()
+    outside[0, :, 4 * PIXEL_CELL :, :] = 7  # bytes below view 0's region
+    partial = HullImages([outside[:, :1], outside[:, 1:]])
+    rows, exact = partial.integral_rows(region), whole.integral_rows()
+    for view, (u0, v0, u1, v1) in enumerate(region.tolist()):
+        for _ in range(20):
+            a, b = sorted(rng.integers(u0, u1 + 1, 2)) if u0 < u1 else (u0, u0)
+            c, d = sorted(rng.integers(v0, v1 + 1, 2)) if v0 < v1 else (v0, v0)
+            box = [int(a), int(c), int(b), int(d)]
+            assert torch.equal(box_sums(rows, V, hc, wc, box, view), box_sums(exact, V, hc, wc, box, view))
+    assert torch.equal(partial.ones(), whole.ones()) and bool(whole.ones()[1, 2])
+    assert not bool(partial._group_cells(1, region)[0, :, 4:].any())  # not read
+    assert torch.equal(partial.select([0]).integral_rows(region), rows[:, [0]])
+    bigger = partial.integral_rows(np.array([[0, 0, wc, hc]] * V))  # grows: now the bytes below are read
+    assert bool(box_sums(bigger, V, hc, wc, [0, 4, wc, hc], 0).all())
+    assert torch.equal(partial.occupied()[1:], whole.occupied()[1:])
+    floats = HullImages([values])
+    assert torch.equal(floats.integral_rows(region), HullImages([values]).integral_rows())
+
+
+def test_the_moving_grids_region_holds_every_box_it_tests(cams):
+    """The region of a frame's coarse rows (the boxes of every cell of the moving grid's
+    frame, fine cells inside their coarse cells' boxes) holds the fine rows' boxes: a hull on
+    bytes summarised there culls as on the whole summary."""
+    grid = VoxelGrid(resolution=12, size=2.0, supersample=2)
+    engine = LatticeEngine(CameraArray.from_cameras(list(cams)), grid, "ignore", 3)
+    centre = torch.tensor([0.1, -0.2, 1.0])
+    v, u = np.mgrid[0:H, 0:W]
+    discs = [np.clip(6.0 - np.hypot(*(np.array([u, v]) - np.reshape(cam.project(centre.double().numpy()).pixels, (2, 1, 1)))), 0, 1)
+             for cam in cams]  # per view a disc around the centre's projection
+    stored = np.round(np.stack(discs)[:, None] * sparse_images(len(cams), 3, seed=6).clip(0.5) * 255).astype(np.uint8)
+    on_region = engine.frame(HullImages([stored]), centre)
+    t = engine.tables(torch.device("cpu"), torch.float32)
+    (geometry, region), = engine._geometry.values()
+    fine = t.cull.data["bounds"][: t.cull.size]  # every fine row made (those the frame looked at)
+    used = (fine[..., 0] < fine[..., 2]) & (fine[..., 1] < fine[..., 3])
+    lo, hi = torch.as_tensor(region[:, :2]), torch.as_tensor(region[:, 2:])
+    assert bool((((fine[..., :2] >= lo) & (fine[..., 2:] <= hi)).all(-1) | ~used).all())
+    engine._geometry.clear()
+    whole = HullImages([stored])
+    whole.integral_rows()
+    assert torch.equal(engine.frame(whole, centre)[0], on_region[0]) and float(on_region[0].max()) > 0
+
+
 @pytest.mark.parametrize("mode,min_views", [("ignore", 3), ("ignore", 6), ("empty", 0)])
 def test_culling_tests_apply_the_outside_rule(cams, mode, min_views):
     """:meth:`LatticeEngine._culled` equals the rule spelt out on the cells' boxes: culled in

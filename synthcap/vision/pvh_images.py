@@ -21,8 +21,12 @@ does, and then takes the cell maxima of the values themselves) or its error.
 **Bytes** (uint8 groups, the take files' quantisation: byte ``b`` is the value
 ``float32(b) * BYTE_SCALE``, ``float32(1/255)`` as
 :data:`~synthcap.data.hdf5_take.MATTE_SCALE`, the same number as the files' float32 reading
-gives) need no check (every byte is a value in [0, 1]), and their
-cell summary reads a quarter of the bytes. The hulls sample float values: :meth:`HullImages.sampled`
+gives) need no check (every byte is a value in [0, 1]), so their cell summary is made when
+and where a hull first asks for it (:meth:`HullImages.integral_rows`: a hull that moves with the
+performer reads the pixels its grid can reach, under half of each view at 8 views of a 2 m
+cube; a group's summary grows when a hull asks for more), one 64-bit word per 8 bytes of a
+cell row, and planes of ones are found by a sparse look, the planes passing it read whole.
+The hulls sample float values: :meth:`HullImages.sampled`
 converts, into a float32 scratch plane per view (:class:`FloatScratch`, shared by the channels
 and kept frame after frame, so it stays in the caches), only the pixel boxes a hull asks for
 (those of the cells it samples; a box held since the plane last held another channel is not
@@ -49,7 +53,7 @@ PIXEL_CELL = 8
 _BITS = {torch.float32: (torch.int32, 0x7F800000, 0x3F800000),
          torch.float64: (torch.int64, 0x7FF0000000000000, 0x3FF0000000000000),
          torch.uint8: (torch.uint8, 0x100, 0xFF)}
-_UNSIGNED = {torch.int32: np.uint32, torch.int64: np.uint64, torch.uint8: np.uint8}
+_UNSIGNED = {torch.int32: np.uint32, torch.int64: np.uint64}
 # The float value of a byte: float32(byte) * BYTE_SCALE, the take files' float32 reading
 # (synthcap.data.hdf5_take.MATTE_SCALE; data reads vision, so the constant is restated here).
 BYTE_SCALE = np.float32(1.0 / 255.0)
@@ -63,6 +67,7 @@ class FloatScratch:
 
     def __init__(self):
         self.planes: torch.Tensor | None = None
+        self.host: np.ndarray | None = None  # the planes as a numpy array (CPU planes)
         self._holder = None  # weak reference to the HullImages whose pixels the planes hold
         self.held: dict[int, tuple[int, list]] = {}  # view -> (channel, pixel-cell boxes converted)
 
@@ -71,6 +76,7 @@ class FloatScratch:
         V, (W, H) = images.num_views, images.size
         if self.planes is None or self.planes.shape != (V, 1, H, W) or self.planes.device != images.device:
             self.planes, self._holder = torch.zeros((V, 1, H, W), dtype=torch.float32, device=images.device), None
+            self.host = self.planes.numpy() if self.planes.device.type == "cpu" else None
         if self._holder is None or self._holder() is not images:
             self._holder, self.held = weakref.ref(images), {}
         return self.planes
@@ -109,12 +115,22 @@ class HullImages:
                                        f"{[(str(x.dtype), str(x.device)) for x in tensors]}")
         self.groups = [t if t.is_contiguous() else t.contiguous() for t in tensors]
         self._where = [(g, k) for g, t in enumerate(self.groups) for k in range(t.shape[1])]
-        self._integral: torch.Tensor | None = None
-        # Bytes: converted in ``scratch`` when sampled; a selection samples its parent's.
+        # Bytes: converted in ``scratch`` when sampled; a selection samples its parent's (and
+        # reads its parent's cell summary).
         self._scratch = scratch
         self._parent: tuple[HullImages, list[int]] | None = None
-        # Per group: cell occupancy (V, C_g, hc, wc) and the planes that are 1 everywhere (V, C_g).
-        self._summary = self._summarise() if check else None
+        # Per group: cell occupancy (V, C_g, hc, wc), the region it covers (None: every cell)
+        # and the planes that are 1 everywhere (V, C_g); the integral rows, a group's columns
+        # filled once its occupancy is (re)computed.
+        G = len(self.groups)
+        self._occupancy: list[torch.Tensor | None] = [None] * G
+        self._covered: list[np.ndarray | None] = [None] * G
+        self._ones: list[torch.Tensor | None] = [None] * G
+        self._integral: torch.Tensor | None = None
+        self._filled = [False] * G
+        self._arrays: list[np.ndarray | None] = [None] * G  # the groups as numpy arrays (CPU), when read so
+        if check and not self.quantised:  # bytes need no check: summarised where first asked
+            self._summarise()
 
     @classmethod
     def of(cls, images: "HullImages | torch.Tensor | np.ndarray") -> "HullImages":
@@ -190,10 +206,16 @@ class HullImages:
         g, k = self._where[channel]
         source, target = self.groups[g], planes
         if self.device.type == "cpu":  # numpy: less overhead per box
-            source, target = source.numpy(), target.numpy()
+            source, target = self._host(g), self._scratch.host
         for v, box in zip(range(*views.indices(self.num_views)), boxes):
             self._convert(source[v, k], target[v, 0], v, channel, box)
-        return planes[views]
+        return planes if views == slice(0, self.num_views) else planes[views]
+
+    def _host(self, g: int) -> np.ndarray:
+        """Group ``g`` as a numpy array (CPU images; made once)."""
+        if self._arrays[g] is None:
+            self._arrays[g] = self.groups[g].numpy()
+        return self._arrays[g]
 
     def _convert(self, source, target, view: int, channel: int, box: Sequence[int]) -> None:
         """Convert the pixels of pixel-cell ``box`` (u0, v0, u1, v1) of ``source (H, W)`` bytes
@@ -218,11 +240,9 @@ class HullImages:
 
     def select(self, channels: Sequence[int]) -> "HullImages":
         """The frame's ``channels`` (in that order) as HullImages sharing these pixels and
-        their cell occupancy (not checked again)."""
+        their cell summary (not checked again; computed, where not yet, in these images for
+        the groups of ``channels`` only)."""
         out = HullImages([self.plane(c) for c in channels], check=False)
-        occupied, ones = self.occupied(), self.ones()
-        out._summary = [(occupied[:, c : c + 1], ones[:, c : c + 1]) for c in channels]
-        out._integral = self.integral_rows()[:, list(channels)].contiguous()
         out._parent = self, list(channels)
         return out
 
@@ -235,18 +255,30 @@ class HullImages:
     # ------------------------------------------------------------------ cell occupancy
     def occupied(self) -> torch.Tensor:
         """``(V, C, hc, wc)`` bool: the pixel cell holds a non-zero pixel of the channel."""
-        return self._part(0)
+        if self._parent is not None:
+            parent, channels = self._parent
+            return parent.occupied()[:, channels]
+        parts = [self._group_cells(g, None) for g in range(len(self.groups))]
+        return parts[0] if len(parts) == 1 else torch.cat(parts, dim=1)
 
     def ones(self) -> torch.Tensor:
         """``(V, C)`` bool: the view's plane of the channel is 1 in every pixel (a view that
         abstains, :mod:`synthcap.vision.semantic`): its bilinear samples are all 1."""
-        return self._part(1)
+        if self._parent is not None:
+            parent, channels = self._parent
+            return parent._ones_of(channels)
+        return self._ones_of(range(self.num_channels))
 
-    def _part(self, k: int) -> torch.Tensor:
-        if self._summary is None:
-            self._summary = self._summarise()
-        parts = [summary[k] for summary in self._summary]
-        return parts[0] if len(parts) == 1 else torch.cat(parts, dim=1)
+    def _ones_of(self, channels: Sequence[int]) -> torch.Tensor:
+        """:meth:`ones` of ``channels`` ``(V, len(channels))``, computed for their groups only."""
+        groups = sorted({self._where[c][0] for c in channels})
+        for g in groups:
+            if self._ones[g] is None:
+                self._group_ones(g)
+        ones = self._ones[groups[0]] if len(groups) == 1 else torch.cat([self._ones[g] for g in groups], dim=1)
+        first = sum(self.groups[g].shape[1] for g in range(groups[0]))
+        columns = [c - first for c in channels]
+        return ones if columns == list(range(ones.shape[1])) else ones[:, columns]
 
     def integral(self) -> torch.Tensor:
         """``(V, hc + 1, wc + 1, C)`` integral image over the pixel cells of :meth:`occupied`
@@ -256,28 +288,77 @@ class HullImages:
         V, C, hc, wc = self.occupied().shape
         return self.integral_rows()[:-1].view(V, hc + 1, wc + 1, C)
 
-    def integral_rows(self) -> torch.Tensor:
+    def integral_rows(self, region: np.ndarray | None = None) -> torch.Tensor:
         """``(V (hc + 1) (wc + 1) + 1, C)`` float32: the rows of :meth:`integral` (C order: view,
         corner row, corner column), then one row of ones (a box test pointed at it, as
-        ``(ones, 0, 0, 0)`` with signs ``+ + - -``, counts 1: never empty)."""
+        ``(ones, 0, 0, 0)`` with signs ``+ + - -``, counts 1: never empty).
+
+        Args:
+            region: per view the box ``(u0, v0, u1, v1)`` of pixel cells ``(V, 4)`` (cells
+                ``u0 <= u < u1``, ``v0 <= v < v1``) that holds every box the caller tests: the
+                rows are then exact for those boxes only (bytes are summarised there alone, a
+                region asked for later is added; float images are summarised whole, as checked);
+                None: every cell.
+        """
+        if self._parent is not None:
+            parent, channels = self._parent
+            return parent._integral_of(channels, region)[:, channels].contiguous()
+        return self._integral_of(range(self.num_channels), region)
+
+    def _integral_of(self, channels: Sequence[int], region: np.ndarray | None) -> torch.Tensor:
+        """The integral rows (all channels' columns) with those of ``channels`` exact in ``region``."""
+        V, (W, H) = self.num_views, self.size
+        hc, wc = -(-H // PIXEL_CELL), -(-W // PIXEL_CELL)
         if self._integral is None:
-            occupied = self.occupied().permute(0, 2, 3, 1)  # (V, hc, wc, C)
-            V, hc, wc, C = occupied.shape
-            rows = torch.zeros((V * (hc + 1) * (wc + 1) + 1, C), dtype=torch.float32, device=occupied.device)
-            # Sums over the cells above and left of each corner, in int32 along the channel-last
-            # layout (exact in float32: integers below 2^24).
-            rows[:-1].view(V, hc + 1, wc + 1, C)[:, 1:, 1:] = occupied.to(torch.int32).cumsum(1).cumsum(2)
-            rows[-1] = 1.0
-            self._integral = rows
+            self._integral = torch.zeros((V * (hc + 1) * (wc + 1) + 1, self.num_channels), dtype=torch.float32,
+                                         device=self.device)
+            self._integral[-1] = 1.0
+        corners = self._integral[:-1].view(V, hc + 1, wc + 1, self.num_channels)
+        for g in sorted({self._where[c][0] for c in channels}):
+            cells = self._group_cells(g, region)
+            if not self._filled[g]:
+                a = sum(self.groups[k].shape[1] for k in range(g))
+                # Sums over the cells above and left of each corner, in int32 along the channel-last
+                # layout (exact in float32: integers below 2^24).
+                corners[:, 1:, 1:, a : a + cells.shape[1]] = cells.permute(0, 2, 3, 1).to(torch.int32).cumsum(1).cumsum(2)
+                self._filled[g] = True
         return self._integral
 
-    def _summarise(self) -> list[tuple[torch.Tensor, torch.Tensor]]:
-        """:meth:`_cells` of every group, the first (the mattes, which the centring samples next)
-        last, so that its pixels are still in the caches."""
-        return [self._cells(g) for g in range(len(self.groups))[::-1]][::-1]
+    def _group_cells(self, g: int, region: np.ndarray | None) -> torch.Tensor:
+        """The occupancy ``(V, C_g, hc, wc)`` of group ``g``, exact in ``region`` (None: every
+        cell): computed if not yet there (bytes: in the union of the regions asked for)."""
+        have = self._occupancy[g]
+        if have is not None and _covers(self._covered[g], region):
+            return have
+        if not self.quantised:
+            self._summarise()
+            return self._occupancy[g]
+        want = region
+        if have is not None and want is not None:
+            want = _union(self._covered[g], want)
+        self._occupancy[g], self._covered[g], self._filled[g] = _byte_cells(self.groups[g], want), want, False
+        return self._occupancy[g]
+
+    def _group_ones(self, g: int) -> None:
+        """The planes of ones of group ``g`` (floats: with their summary; bytes: a sparse look,
+        then the planes that pass it read whole)."""
+        if not self.quantised:
+            self._summarise()
+            return
+        kind, _, one_bits = _BITS[self.groups[g].dtype]
+        self._ones[g] = _planes_of_ones(self.groups[g].view(kind), None, one_bits)
+
+    def _summarise(self) -> None:
+        """:meth:`_cells` of every group of float values not summarised yet (their value check),
+        the first (the mattes, which the centring samples next) last, so that its pixels are
+        still in the caches."""
+        for g in range(len(self.groups))[::-1]:
+            if self._occupancy[g] is None or self._covered[g] is not None:
+                cells, self._ones[g] = self._cells(g)
+                self._occupancy[g], self._covered[g], self._filled[g] = cells, None, False
 
     def _cells(self, g: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """Checked cell occupancy ``(V, C_g, hc, wc)`` of group ``g`` and its planes of ones
+        """Checked cell occupancy ``(V, C_g, hc, wc)`` of float group ``g`` and its planes of ones
         ``(V, C_g)``, from the maxima of its pixels' bit patterns over bands of
         ``PIXEL_CELL`` rows (:func:`_checked_bands`: one pass over the pixels); a group holding
         a negative, infinite or NaN pixel gets the exact check on the values."""
@@ -347,12 +428,63 @@ def _signed_bands(bits: torch.Tensor, inf_bits: int) -> tuple[torch.Tensor, torc
 
 def _occupied_cells(bands: torch.Tensor) -> torch.Tensor:
     """``(V, C, hc, wc)`` bool: the pixel cells whose band maxima ``bands (V, C, hc, W)`` (bit
-    patterns of checked pixels, or bytes) hold a non-zero value. On the CPU the 8 bytes of a
-    cell's columns are one 64-bit word (images of a width divisible by 8)."""
-    V, C, hc, W = bands.shape
-    if bands.dtype == torch.uint8 and bands.device.type == "cpu" and PIXEL_CELL == 8 and W % PIXEL_CELL == 0:
-        return torch.from_numpy(bands.numpy().view(np.uint64) != 0)
+    patterns of checked pixels) hold a non-zero value."""
     return _band_reduce(bands, torch.amax, 3) > 0
+
+
+def _byte_cells(group: torch.Tensor, region: np.ndarray | None) -> torch.Tensor:
+    """``(V, C, hc, wc)`` bool: the pixel cells of bytes ``group (V, C, H, W)`` that hold a non-zero
+    byte, in ``region`` (per view the pixel-cell box ``(u0, v0, u1, v1)``, ``(V, 4)``; False
+    elsewhere) or everywhere (None). On the CPU (images of a width divisible by 8) the 8 bytes of a
+    cell's row are one 64-bit word: a cell is occupied when the OR of its 8 words is not 0."""
+    V, C, H, W = group.shape
+    if group.device.type != "cpu" or PIXEL_CELL != 8 or W % PIXEL_CELL:
+        return _band_reduce(_band_reduce(group, torch.amax, 2), torch.amax, 3) > 0  # every cell
+    words = group.numpy().view(np.uint64)  # (V, C, H, W / 8): a view of the bytes
+    if region is None:
+        return torch.from_numpy(_word_cells(words))
+    cells = np.zeros((V, C, -(-H // PIXEL_CELL), W // PIXEL_CELL), bool)
+    for v, (u0, v0, u1, v1) in enumerate(region.tolist()):
+        if u0 < u1 and v0 < v1:
+            cells[v, :, v0:v1, u0:u1] = _word_cells(words[v, :, v0 * PIXEL_CELL : v1 * PIXEL_CELL, u0:u1])
+    return torch.from_numpy(cells)
+
+
+def _word_cells(words: np.ndarray) -> np.ndarray:
+    """``(..., ceil(h / 8), n)`` bool: the cells of ``words (..., h, n)`` (uint64, 8 bytes of one
+    cell row each) holding a non-zero word, bands of ``PIXEL_CELL`` rows (a partial last band
+    on its own)."""
+    *outer, h, n = words.shape
+    full = h // PIXEL_CELL
+    cells = np.empty((*outer, -(-h // PIXEL_CELL), n), bool)
+    if full:
+        bands = words[..., : full * PIXEL_CELL, :].reshape(*outer, full, PIXEL_CELL, n)
+        np.not_equal(np.bitwise_or.reduce(bands, axis=-2), 0, out=cells[..., :full, :])
+    if full * PIXEL_CELL < h:
+        np.not_equal(np.bitwise_or.reduce(words[..., full * PIXEL_CELL :, :], axis=-2), 0, out=cells[..., full, :])
+    return cells
+
+
+def _covers(have: np.ndarray | None, want: np.ndarray | None) -> bool:
+    """Whether pixel-cell region ``have`` (per view ``(u0, v0, u1, v1)``, ``(V, 4)``; None: every
+    cell) holds region ``want`` (its empty boxes held by any)."""
+    if have is None:
+        return True
+    if want is None:
+        return False
+    used = (want[:, 0] < want[:, 2]) & (want[:, 1] < want[:, 3])
+    return bool(((have[:, :2] <= want[:, :2]).all(1) & (have[:, 2:] >= want[:, 2:]).all(1) | ~used).all())
+
+
+def _union(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The per-view bounding boxes ``(V, 4)`` of pixel-cell regions ``a`` and ``b`` (empty boxes,
+    ``u0 >= u1`` or ``v0 >= v1``, add nothing)."""
+    boxes = np.stack([a, b])  # (2, V, 4)
+    empty = (boxes[..., 0] >= boxes[..., 2]) | (boxes[..., 1] >= boxes[..., 3])
+    big = np.iinfo(np.int64).max
+    lo = np.where(empty[..., None], big, boxes[..., :2]).min(0)
+    hi = np.where(empty[..., None], -1, boxes[..., 2:]).max(0)
+    return np.concatenate([lo, hi], -1)
 
 
 def _band_reduce(x: torch.Tensor, reduce, axis: int) -> torch.Tensor:
@@ -372,11 +504,13 @@ def _band_reduce(x: torch.Tensor, reduce, axis: int) -> torch.Tensor:
 SAMPLE_STEP = 32
 
 
-def _planes_of_ones(bits: torch.Tensor, maximum_one: torch.Tensor, one_bits: int) -> torch.Tensor:
-    """``(V, C)`` bool: the planes of checked pixels ``bits (V, C, H, W)`` (bit patterns) that are
-    1 everywhere, given ``maximum_one (V, C)``: those whose largest pixel is 1 (the others are
-    not); a plane passing the sparse sample is read whole."""
-    ones = maximum_one & (bits[:, :, ::SAMPLE_STEP, ::SAMPLE_STEP] == one_bits).flatten(2).all(2)
+def _planes_of_ones(bits: torch.Tensor, maximum_one: torch.Tensor | None, one_bits: int) -> torch.Tensor:
+    """``(V, C)`` bool: the planes of checked pixels ``bits (V, C, H, W)`` (bit patterns, or bytes)
+    that are 1 everywhere, given ``maximum_one (V, C)``: those whose largest pixel is 1 (the
+    others are not; None: not known); a plane passing the sparse sample is read whole."""
+    ones = (bits[:, :, ::SAMPLE_STEP, ::SAMPLE_STEP] == one_bits).flatten(2).all(2)
+    if maximum_one is not None:
+        ones &= maximum_one
     for v, c in torch.nonzero(ones).tolist():
         ones[v, c] = bool(bits[v, c].amin() == one_bits)
     return ones

@@ -347,7 +347,7 @@ class LatticeEngine:
         self.coarse = max(2, int(round(COARSE_EDGE / (cell * float(self.step.max())))))  # cells per coarse edge
         self.bands = [grid.pooling_band(k) for k in range(3)]
         self._tables: dict[tuple[torch.device, torch.dtype, int], LatticeTables] = {}
-        self._geometry: dict[tuple, _CullRows] = {}  # (device, dtype, first) -> the frame's coarse rows
+        self._geometry: dict[tuple, tuple] = {}  # (device, dtype, first) -> the frame's coarse rows, their region
         self._whole: dict[tuple, tuple] = {}  # (device, dtype, first) -> all the frame's cells and their rows
 
     def tables(self, device: torch.device, dtype: torch.dtype, factor: int = 1) -> LatticeTables:
@@ -400,8 +400,7 @@ class LatticeEngine:
         lo = [f // self.cell for f in first]
         hi = [(f + n - 1) // self.cell for f, n in zip(first, self.grid.fine_shape)]
         total = C * math.prod(b - a + 1 for a, b in zip(lo, hi))
-        integral = images.integral_rows()
-        cells, culling, sorted_full = self._candidates(t, dtype, first, lo, hi, integral)
+        cells, culling, sorted_full, integral = self._candidates(t, dtype, first, lo, hi, images)
         if len(cells) == 0:
             return empty(), snapped[0], 0.0
         alive = ~self._culled(culling, integral)  # (M, C)
@@ -473,17 +472,20 @@ class LatticeEngine:
         return product
 
     def _candidates(self, t: LatticeTables, dtype: torch.dtype, first: tuple[int, ...], lo: list[int], hi: list[int],
-                    integral: torch.Tensor) -> tuple[torch.Tensor, "_CullRows | None", int | None]:
+                    images: HullImages) -> tuple[torch.Tensor, "_CullRows | None", int | None, torch.Tensor]:
         """Cells ``(M, 3)`` of the frame's cells ``lo..hi`` that lie in coarse cells some
-        channel keeps, their culling data, and how many of them, first, every view sees whole
-        (None: not sorted so). The frame's coarse rows do not depend on the
+        channel keeps, their culling data, how many of them, first, every view sees whole
+        (None: not sorted so), and the images' :meth:`~HullImages.integral_rows`. The frame's
+        coarse rows do not depend on the
         images: cached per grid position (a grid that does not move, like the centring's,
-        reuses them every frame); at a position seen before with at most
+        reuses them every frame), with the region of pixel cells their boxes span (the
+        integral rows are asked for there: bytes are summarised there only); at a position seen
+        before with at most
         :data:`ONE_LEVEL_CELLS` cells, all the frame's cells are candidates (one level), those
-        every view sees whole first."""
+        every view sees whole first (the integral rows asked for whole)."""
         key = (t.device, dtype, first)
         if key in self._whole:
-            return self._whole[key]
+            return (*self._whole[key], images.integral_rows())
         shape = [b - a + 1 for a, b in zip(lo, hi)]
         if key in self._geometry and int(np.prod(shape)) <= ONE_LEVEL_CELLS:
             lo_t, hi_t = torch.tensor(lo, device=t.device), torch.tensor(hi, device=t.device)
@@ -495,7 +497,7 @@ class LatticeEngine:
             if len(self._whole) >= 8:
                 self._whole.clear()
             self._whole[key] = cells[keep], (_CullRows(t, rows[keep]) if len(keep) else None), int(full.sum())
-            return self._whole[key]
+            return (*self._whole[key], images.integral_rows())
         coarse = self.tables(t.device, dtype, self.coarse)
         # Coarse cells: every frame looks at the same number per axis (enough for any alignment).
         count = tuple((f - 1) // coarse.cell + 2 for f in self.grid.fine_shape)
@@ -504,8 +506,10 @@ class LatticeEngine:
             if len(self._geometry) >= 8:
                 self._geometry.clear()
             lo_c, hi_c = (torch.tensor(x, device=t.device) for x in (parents, [a + n - 1 for a, n in zip(parents, count)]))
-            self._geometry[key] = _CullRows(coarse, coarse.cull_rows(lo_c, hi_c).reshape(-1))
-        geometry = self._geometry[key]
+            rows = coarse.cull_rows(lo_c, hi_c).reshape(-1)
+            self._geometry[key] = _CullRows(coarse, rows), _region(coarse.cull.data["bounds"].index_select(0, rows))
+        geometry, region = self._geometry[key]
+        integral = images.integral_rows(region)
         at = torch.nonzero(~self._culled(geometry, integral).all(1)).flatten()
         kept = torch.tensor(parents, device=t.device) + _box_offsets(count, t.device).index_select(0, at)
         children = (kept[:, None] * self.coarse + _cube(self.coarse, t.device)).reshape(-1, 3)
@@ -513,7 +517,7 @@ class LatticeEngine:
         inside = ((children >= torch.tensor(lo, device=t.device)) & (children <= torch.tensor(hi, device=t.device))).all(1)
         inside = torch.nonzero(inside).flatten()
         cells = children.index_select(0, inside)
-        return cells, (_CullRows(t, rows.index_select(0, inside)) if len(cells) else None), None
+        return cells, (_CullRows(t, rows.index_select(0, inside)) if len(cells) else None), None, integral
 
     def _never_kept(self, culling: "_CullRows") -> torch.Tensor:
         """``(M,)`` True where the cells are culled whatever the images: fewer than ``min_views``
@@ -611,6 +615,14 @@ class _Box:
             vol = acc
         (x0, x1), (y0, y1), (z0, z1) = self.out
         out[:, x0 : x1 + 1, y0 : y1 + 1, z0 : z1 + 1] = vol
+
+
+def _region(bounds: torch.Tensor) -> np.ndarray:
+    """Per view the box of pixel cells ``(V, 4)`` int64 (u0, v0, u1, v1) holding the pixel-cell
+    boxes ``bounds (M, V, 4)`` of a set of cells (culling rows; the empty boxes of views that
+    see none of a cell's points, ``u0 > u1``, add nothing): every box their tests read."""
+    b = bounds.numpy() if bounds.device.type == "cpu" else bounds.cpu().numpy()
+    return np.concatenate([b[..., :2].min(0), b[..., 2:].max(0)], -1)
 
 
 def _channel_boxes(bounds: np.ndarray, counts: list[int]) -> list[list[list[int]] | None]:
