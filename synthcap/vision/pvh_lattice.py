@@ -370,6 +370,9 @@ class LatticeEngine:
         """The images of each frame, ``centres (B, 3)`` -> occupancy ``(B, C, X, Y, Z)``,
         snapped centres ``(B, 3)``, share of the frames' (cell, channel) pairs evaluated."""
         parts = [self.frame(images, centres[b]) for b, images in enumerate(frames)]
+        if len(parts) == 1:  # one frame (the streaming case): no copy
+            occupancy, snapped, evaluated = parts[0]
+            return occupancy[None], snapped[None], evaluated
         occupancy, snapped, evaluated = zip(*parts)
         return torch.stack(occupancy), torch.stack(snapped), sum(evaluated) / len(parts)
 
@@ -422,44 +425,57 @@ class LatticeEngine:
         ones = images.ones().T.tolist()  # per channel and view
         # Per channel: its cells (in order: those seen whole first) and how many are seen whole.
         counts, splits = alive.sum(0).tolist(), alive[:n_full].sum(0).tolist()
-        grouped = torch.nonzero(alive.T)[:, 1]  # the cells of each channel in turn
-        members = grouped.split(counts)
+        starts = np.cumsum([0] + counts).tolist()
+        # The cells of each channel in turn (one channel: all of them, in order); their point rows
+        # and grid_sample coordinates gathered once for all channels.
+        grouped = torch.nonzero(alive.T)[:, 1] if C > 1 else None
+        take = (lambda x: x) if grouped is None else (lambda x: x.index_select(0, grouped))  # noqa: E731
+        prow = take(prow)
+        coords = data["coords"].index_select(1, prow)  # (V, sum(counts), n, 2)
         # Bytes are converted in the pixel boxes of each channel's cells only (their union per view).
-        boxes = _channel_boxes(t.cull.data["bounds"].index_select(0, rows.index_select(0, grouped)).numpy(), counts) \
+        boxes = _channel_boxes(t.cull.data["bounds"].index_select(0, take(rows)).numpy(), counts) \
             if images.quantised else [None] * C
         for channels in images.group_channels():  # one box per channel group (channels of one producer)
-            some = torch.nonzero(alive[:, channels.start : channels.stop].any(1)).flatten()
-            box = _Box(self.grid, self.bands, corners.index_select(0, some), self.cell, len(channels), dtype, device) if len(some) else None
-            if box is None or box.empty:
+            some = torch.nonzero(alive[:, channels.start : channels.stop].any(1)).flatten() if C > 1 else None
+            if some is not None and len(some) == 0:
                 continue
-            flat = box.flat(corners - box.lo)[:, None] + box.flat(t.local)  # (K, n) the cells' points in the box
+            box = _Box(self.grid, self.bands, corners if some is None else corners.index_select(0, some), self.cell,
+                       len(channels), dtype, device)
+            if box.empty:
+                continue
+            a, b = starts[channels.start], starts[channels.stop]
+            # (sum of the group's counts, n): the points of the group's channels' cells in the box.
+            members = corners if grouped is None else corners.index_select(0, grouped[a:b])
+            flat = (box.flat(members - box.lo)[:, None] + box.flat(t.local)).view(-1)
+            n = t.local.shape[0]
             for k, c in enumerate(channels):
                 if counts[c]:
-                    values = self._channel(images, c, boxes[c], data, prow.index_select(0, members[c]), splits[c], ones[c], plan)
-                    box.scatter(k, flat.index_select(0, members[c]).flatten(), values)
+                    cells_c = slice(starts[c], starts[c + 1])
+                    values = self._channel(images, c, boxes[c], data, coords[:, cells_c], prow[cells_c], splits[c], ones[c], plan)
+                    box.scatter(k, flat[(starts[c] - a) * n : (starts[c + 1] - a) * n], values)
             box.pool_into(occupancy[channels.start : channels.stop])
         return occupancy, snapped[0], sum(counts) / total
 
     def _channel(self, images: HullImages, channel: int, boxes: list[list[int]] | None, data: dict[str, torch.Tensor],
-                 prow: torch.Tensor, split: int, ones: list[bool], plan: list | None = None) -> torch.Tensor:
+                 coords: torch.Tensor, prow: torch.Tensor, split: int, ones: list[bool], plan: list | None = None) -> torch.Tensor:
         """Eq. 4-7 in channel ``channel`` of ``images`` (sampled in the pixel-cell ``boxes``, per
         view ``[u0, v0, u1, v1]``, of the cells, :meth:`HullImages.sampled`; None: float images) at the points of point-table
-        rows ``prow (K,)``: ``(K n,)`` values; every view sees every point of the first ``split`` cells
+        rows ``prow (K,)``, whose grid_sample coordinates are ``coords (V, K, n, 2)`` (a view of
+        the frame's gathered ones): ``(K n,)`` values; every view sees every point of the first ``split`` cells
         (no outside rule to apply there). ``ones``: per view, its plane is 1 everywhere; with
         ``"ignore"`` such a view's factor is 1 (up to the rounding of ``grid_sample``'s
         weights, ~1e-7) wherever it sees the point or not, so it is not sampled. One
         ``grid_sample`` per run of views sampled."""
-        n = data["coords"].shape[2]
+        n = coords.shape[2]
         rest, start = prow[split:], split * n  # the cells with the outside rule and their first value
         skip = ones if self.mode == "ignore" else [False] * len(ones)
         product = None
         for a, b in _runs(skip):
-            coords = data["coords"][a:b].index_select(1, prow)  # (b - a, K, n, 2)
+            grid = coords[a:b].reshape(b - a, 1, -1, 2)  # a view: each view's samples are contiguous
             plane = images.sampled(channel, slice(a, b), None if boxes is None else boxes[a:b])
-            values = F.grid_sample(plane, coords.reshape(b - a, 1, -1, 2), "bilinear", "border", align_corners=False)
-            values = values.reshape(b - a, -1)
+            values = F.grid_sample(plane, grid, "bilinear", "border", align_corners=False).reshape(b - a, -1)
             if plan is not None:
-                plan.append((channel, a, coords.reshape(b - a, -1, 2)))
+                plan.append((channel, a, grid.reshape(b - a, -1, 2)))
             if len(rest):  # a view that does not see a point abstains (factor 1, "ignore") or empties it (0)
                 seen = data["seen"][a:b].index_select(1, rest).reshape(b - a, -1)
                 values[:, start:] = torch.where(seen, values[:, start:], 1.0 if self.mode == "ignore" else 0.0)
@@ -603,11 +619,12 @@ class _Box:
         s, vol = self.grid.supersample, self.values
         for axis, ((offset, weights), (i0, i1)) in enumerate(zip(self.bands, self.out)):
             start, count = s * i0 + offset - self._lo[axis], i1 - i0 + 1
+            if len(weights) == 1 and weights[0] == 1.0:  # one tap of weight 1 (no supersampling): the values
+                vol = vol.narrow(axis + 1, start, s * (count - 1) + 1)
+                vol = vol if s == 1 else vol[(slice(None),) * (axis + 1) + (slice(None, None, s),)]
+                continue
             # The taps of every output voxel: (..., count, ..., T) windows of stride s (views).
             windows = vol.narrow(axis + 1, start, s * (count - 1) + len(weights)).unfold(axis + 1, len(weights), s)
-            if len(weights) == 1 and weights[0] == 1.0:  # one tap of weight 1 (no supersampling): the values
-                vol = windows[..., 0]
-                continue
             taps = windows.unbind(-1)
             acc = taps[0] * float(weights[0])
             for w, tap in zip(weights[1:], taps[1:]):
