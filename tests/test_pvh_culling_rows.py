@@ -99,7 +99,8 @@ def test_the_moving_grids_region_holds_every_box_it_tests(cams):
     stored = np.round(np.stack(discs)[:, None] * sparse_images(len(cams), 3, seed=6).clip(0.5) * 255).astype(np.uint8)
     on_region = engine.frame(HullImages([stored]), centre)
     t = engine.tables(torch.device("cpu"), torch.float32)
-    (geometry, region), = engine._geometry.values()
+    geometry, = engine._geometry.values()
+    region = geometry.region
     fine = t.cull.data["bounds"][: t.cull.size]  # every fine row made (those the frame looked at)
     used = (fine[..., 0] < fine[..., 2]) & (fine[..., 1] < fine[..., 3])
     lo, hi = torch.as_tensor(region[:, :2]), torch.as_tensor(region[:, 2:])

@@ -336,7 +336,8 @@ class HullImages:
         want = region
         if have is not None and want is not None:
             want = _union(self._covered[g], want)
-        self._occupancy[g], self._covered[g], self._filled[g] = _byte_cells(self.groups[g], want), want, False
+        host = self._host(g) if self.device.type == "cpu" else None
+        self._occupancy[g], self._covered[g], self._filled[g] = _byte_cells(self.groups[g], want, host), want, False
         return self._occupancy[g]
 
     def _group_ones(self, g: int) -> None:
@@ -432,15 +433,16 @@ def _occupied_cells(bands: torch.Tensor) -> torch.Tensor:
     return _band_reduce(bands, torch.amax, 3) > 0
 
 
-def _byte_cells(group: torch.Tensor, region: np.ndarray | None) -> torch.Tensor:
-    """``(V, C, hc, wc)`` bool: the pixel cells of bytes ``group (V, C, H, W)`` that hold a non-zero
-    byte, in ``region`` (per view the pixel-cell box ``(u0, v0, u1, v1)``, ``(V, 4)``; False
-    elsewhere) or everywhere (None). On the CPU (images of a width divisible by 8) the 8 bytes of a
-    cell's row are one 64-bit word: a cell is occupied when the OR of its 8 words is not 0."""
+def _byte_cells(group: torch.Tensor, region: np.ndarray | None, host: np.ndarray | None = None) -> torch.Tensor:
+    """``(V, C, hc, wc)`` bool: the pixel cells of bytes ``group (V, C, H, W)`` (``host``: the same
+    as a numpy array, CPU groups) that hold a non-zero byte, in ``region`` (per view the
+    pixel-cell box ``(u0, v0, u1, v1)``, ``(V, 4)``; False elsewhere) or everywhere (None). On the
+    CPU (images of a width divisible by 8) the 8 bytes of a cell's row are one 64-bit word: a
+    cell is occupied when the OR of its 8 words is not 0."""
     V, C, H, W = group.shape
     if group.device.type != "cpu" or PIXEL_CELL != 8 or W % PIXEL_CELL:
         return _band_reduce(_band_reduce(group, torch.amax, 2), torch.amax, 3) > 0  # every cell
-    words = group.numpy().view(np.uint64)  # (V, C, H, W / 8): a view of the bytes
+    words = (group.numpy() if host is None else host).view(np.uint64)  # (V, C, H, W / 8): a view of the bytes
     if region is None:
         return torch.from_numpy(_word_cells(words))
     cells = np.zeros((V, C, -(-H // PIXEL_CELL), W // PIXEL_CELL), bool)

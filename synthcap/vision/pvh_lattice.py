@@ -347,7 +347,7 @@ class LatticeEngine:
         self.coarse = max(2, int(round(COARSE_EDGE / (cell * float(self.step.max())))))  # cells per coarse edge
         self.bands = [grid.pooling_band(k) for k in range(3)]
         self._tables: dict[tuple[torch.device, torch.dtype, int], LatticeTables] = {}
-        self._geometry: dict[tuple, tuple] = {}  # (device, dtype, first) -> the frame's coarse rows, their region
+        self._geometry: dict[tuple, _Geometry] = {}  # (device, dtype, first) -> what the frame reads whatever its images
         self._whole: dict[tuple, tuple] = {}  # (device, dtype, first) -> all the frame's cells and their rows
 
     def tables(self, device: torch.device, dtype: torch.dtype, factor: int = 1) -> LatticeTables:
@@ -521,19 +521,14 @@ class LatticeEngine:
         if key not in self._geometry:
             if len(self._geometry) >= 8:
                 self._geometry.clear()
-            lo_c, hi_c = (torch.tensor(x, device=t.device) for x in (parents, [a + n - 1 for a, n in zip(parents, count)]))
-            rows = coarse.cull_rows(lo_c, hi_c).reshape(-1)
-            self._geometry[key] = _CullRows(coarse, rows), _region(coarse.cull.data["bounds"].index_select(0, rows))
-        geometry, region = self._geometry[key]
-        integral = images.integral_rows(region)
-        at = torch.nonzero(~self._culled(geometry, integral).all(1)).flatten()
-        kept = torch.tensor(parents, device=t.device) + _box_offsets(count, t.device).index_select(0, at)
-        children = (kept[:, None] * self.coarse + _cube(self.coarse, t.device)).reshape(-1, 3)
-        rows = coarse.cull.data["children"].index_select(0, geometry.rows.index_select(0, at)).reshape(-1)
-        inside = ((children >= torch.tensor(lo, device=t.device)) & (children <= torch.tensor(hi, device=t.device))).all(1)
-        inside = torch.nonzero(inside).flatten()
-        cells = children.index_select(0, inside)
-        return cells, (_CullRows(t, rows.index_select(0, inside)) if len(cells) else None), None, integral
+            self._geometry[key] = _Geometry(coarse, self.coarse, parents, count, lo, hi)
+        geometry = self._geometry[key]
+        integral = images.integral_rows(geometry.region)
+        at = torch.nonzero(~self._culled(geometry.coarse, integral).all(1)).flatten()
+        inside = torch.nonzero(geometry.inside.index_select(0, at).view(-1)).flatten()
+        cells = geometry.cells.index_select(0, at).view(-1, 3).index_select(0, inside)
+        rows = geometry.rows.index_select(0, at).view(-1).index_select(0, inside)
+        return cells, (_CullRows(t, rows) if len(cells) else None), None, integral
 
     def _never_kept(self, culling: "_CullRows") -> torch.Tensor:
         """``(M,)`` True where the cells are culled whatever the images: fewer than ``min_views``
@@ -563,6 +558,33 @@ class LatticeEngine:
             pattern = torch.tensor([1.0, 1.0, -1.0, -1.0], dtype=like.dtype, device=like.device)
             self._sign_buffer = pattern.repeat(max(bags, 2 * (0 if have is None else have.shape[0])), 1)
         return self._sign_buffer[:bags]
+
+
+class _Geometry:
+    """What a frame at one grid position reads of the tables whatever its images: the culling
+    rows of its coarse cells (``coarse``, :class:`_CullRows`), the region of pixel cells their
+    boxes span (``region``, :func:`_region`) and, per coarse cell, its fine cells ``cells (Mc, F,
+    3)``, their rows ``rows (Mc, F)`` and whether they lie in the frame's cells ``inside (Mc, F)``
+    (``F = factor^3``, C order).
+
+    Args:
+        coarse: the coarse level's tables (factor fine cells per edge).
+        factor: fine cells per coarse cell edge.
+        parents: the first coarse cell (3 ints); count: coarse cells per axis.
+        lo, hi: the frame's fine cells per axis (inclusive).
+    """
+
+    def __init__(self, coarse: LatticeTables, factor: int, parents: list[int], count: tuple[int, ...],
+                 lo: list[int], hi: list[int]):
+        device = coarse.device
+        first = torch.tensor(parents, device=device)
+        rows = coarse.cull_rows(first, first + torch.tensor(count, device=device) - 1).reshape(-1)
+        self.coarse = _CullRows(coarse, rows)
+        self.region = _region(coarse.cull.data["bounds"].index_select(0, rows))
+        kept = first + _box_offsets(count, device)  # (Mc, 3) in the rows' order
+        self.cells = kept[:, None] * factor + _cube(factor, device)  # (Mc, F, 3)
+        self.rows = coarse.cull.data["children"].index_select(0, rows)  # (Mc, F)
+        self.inside = ((self.cells >= torch.tensor(lo, device=device)) & (self.cells <= torch.tensor(hi, device=device))).all(2)
 
 
 class _CullRows:
@@ -605,6 +627,7 @@ class _Box:
         self.lo = torch.tensor(lo, device=device)
         self.shape = tuple(b - a for a, b in zip(lo, hi))
         self.values = torch.zeros((C, *self.shape), dtype=dtype, device=device)
+        self._planes = self.values.view(C, -1)  # each channel's values, flat
         self._strides = torch.tensor([self.shape[1] * self.shape[2], self.shape[2], 1], device=device)
 
     def flat(self, index: torch.Tensor) -> torch.Tensor:
@@ -612,7 +635,7 @@ class _Box:
         return (index * self._strides).sum(-1)
 
     def scatter(self, channel: int, flat: torch.Tensor, values: torch.Tensor) -> None:
-        self.values[channel].view(-1).index_copy_(0, flat, values)
+        self._planes[channel].index_copy_(0, flat, values)
 
     def pool_into(self, out: torch.Tensor) -> None:
         """Pool the box axis by axis (Eq. 8) into the voxels it reaches of ``out (C, X, Y, Z)``."""
