@@ -347,7 +347,14 @@ class HullImages:
             self._summarise()
             return
         kind, _, one_bits = _BITS[self.groups[g].dtype]
-        self._ones[g] = _planes_of_ones(self.groups[g].view(kind), None, one_bits)
+        if self.device.type == "cpu":  # numpy: fewer calls
+            host = self._host(g)
+            ones = (host[:, :, ::SAMPLE_STEP, ::SAMPLE_STEP] == one_bits).all(axis=(2, 3))
+            for v, c in zip(*np.nonzero(ones)):
+                ones[v, c] = host[v, c].min() == one_bits
+            self._ones[g] = torch.from_numpy(ones)
+        else:
+            self._ones[g] = _planes_of_ones(self.groups[g].view(kind), None, one_bits)
 
     def _summarise(self) -> None:
         """:meth:`_cells` of every group of float values not summarised yet (their value check),

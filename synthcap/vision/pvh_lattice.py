@@ -276,11 +276,13 @@ class LatticeTables:
         """The point-table rows ``(K,)`` int64 of culling ``rows`` ``(K,)`` at lattice cells ``cells``
         ``(K, 3)``, computed if new.
         """
-        missing = self.point_row[rows] < 0
+        prow = self.point_row.index_select(0, rows)
+        missing = prow < 0
         if bool(missing.any()):
             new, first = _unique_first(rows[missing])
             self._add_points(new, cells[missing][first])
-        return self.point_row[rows]
+            prow = self.point_row.index_select(0, rows)
+        return prow
 
     def _cover(self, lo: torch.Tensor, hi: torch.Tensor) -> None:
         """Grow the cell -> row map to hold cells ``lo..hi``."""
@@ -346,6 +348,7 @@ class LatticeEngine:
         self.step = grid.voxel_size / grid.supersample
         self.coarse = max(2, int(round(COARSE_EDGE / (cell * float(self.step.max())))))  # cells per coarse edge
         self.bands = [grid.pooling_band(k) for k in range(3)]
+        self._fine_shape = grid.fine_shape
         self._tables: dict[tuple[torch.device, torch.dtype, int], LatticeTables] = {}
         self._geometry: dict[tuple, _Geometry] = {}  # (device, dtype, first) -> what the frame reads whatever its images
         self._whole: dict[tuple, tuple] = {}  # (device, dtype, first) -> all the frame's cells and their rows
@@ -401,7 +404,7 @@ class LatticeEngine:
         t = self.tables(device, dtype)
         # The frame's cells lo..hi per axis (python ints: a few values, many small ops otherwise).
         lo = [f // self.cell for f in first]
-        hi = [(f + n - 1) // self.cell for f, n in zip(first, self.grid.fine_shape)]
+        hi = [(f + n - 1) // self.cell for f, n in zip(first, self._fine_shape)]
         total = C * math.prod(b - a + 1 for a, b in zip(lo, hi))
         cells, culling, sorted_full, integral = self._candidates(t, dtype, first, lo, hi, images)
         if len(cells) == 0:
@@ -516,7 +519,7 @@ class LatticeEngine:
             return (*self._whole[key], images.integral_rows())
         coarse = self.tables(t.device, dtype, self.coarse)
         # Coarse cells: every frame looks at the same number per axis (enough for any alignment).
-        count = tuple((f - 1) // coarse.cell + 2 for f in self.grid.fine_shape)
+        count = tuple((f - 1) // coarse.cell + 2 for f in self._fine_shape)
         parents = [f // coarse.cell for f in first]
         if key not in self._geometry:
             if len(self._geometry) >= 8:
@@ -612,12 +615,12 @@ class _Box:
     :meth:`pool_into` pools it into the output voxels it reaches."""
 
     def __init__(self, grid: VoxelGrid, bands, corners: torch.Tensor, cell: int, C: int, dtype, device):
-        s, n = grid.supersample, grid.shape
+        s, n, fine = grid.supersample, grid.shape, grid.fine_shape
         cells_lo, cells_hi = corners.amin(0).tolist(), (corners.amax(0) + cell).tolist()  # fine index ranges
         self.grid, self.bands, self.out = grid, bands, []  # per axis: output voxels i0..i1 reached
         lo, hi = [], []
         for k, ((offset, weights), a, b) in enumerate(zip(bands, cells_lo, cells_hi)):
-            a, b = max(a, 0), min(b, grid.fine_shape[k])  # points outside the fine grid have no weight
+            a, b = max(a, 0), min(b, fine[k])  # points outside the fine grid have no weight
             i0, i1 = max(0, -(-(a - offset - len(weights) + 1) // s)), min(n[k] - 1, (b - 1 - offset) // s)
             self.out.append((i0, i1))
             lo.append(min(cells_lo[k], s * i0 + offset))
