@@ -469,24 +469,26 @@ class LatticeEngine:
         ``"ignore"`` such a view's factor is 1 (up to the rounding of ``grid_sample``'s
         weights, ~1e-7) wherever it sees the point or not, so it is not sampled. One
         ``grid_sample`` per run of views sampled."""
-        n = coords.shape[2]
-        rest, start = prow[split:], split * n  # the cells with the outside rule and their first value
+        V, K, n = coords.shape[:3]
+        # The cells with the outside rule (None: none) and their first value.
+        rest, start = (prow[split:] if split < K else None), split * n
         skip = ones if self.mode == "ignore" else [False] * len(ones)
         product = None
         for a, b in _runs(skip):
-            grid = coords[a:b].reshape(b - a, 1, -1, 2)  # a view: each view's samples are contiguous
+            # A view: each view's samples are contiguous.
+            grid = (coords if b - a == V else coords[a:b]).view(b - a, 1, K * n, 2)
             plane = images.sampled(channel, slice(a, b), None if boxes is None else boxes[a:b])
             values = F.grid_sample(plane, grid, "bilinear", "border", align_corners=False).reshape(b - a, -1)
             if plan is not None:
                 plan.append((channel, a, grid.reshape(b - a, -1, 2)))
-            if len(rest):  # a view that does not see a point abstains (factor 1, "ignore") or empties it (0)
+            if rest is not None:  # a view that does not see a point abstains (factor 1, "ignore") or empties it (0)
                 seen = data["seen"][a:b].index_select(1, rest).reshape(b - a, -1)
                 values[:, start:] = torch.where(seen, values[:, start:], 1.0 if self.mode == "ignore" else 0.0)
             part = values.prod(0)
             product = part if product is None else product * part
         if product is None:
             product = torch.ones(len(prow) * n, dtype=images.dtype, device=images.device)
-        if self.mode == "ignore" and len(rest):  # too few views see the point: 0
+        if self.mode == "ignore" and rest is not None:  # too few views see the point: 0
             product[start:] *= data["counted"].index_select(0, rest).reshape(-1)
         return product
 
