@@ -86,6 +86,24 @@ def test_bytes_are_summarised_in_the_region_asked_for_and_grow_with_it():
     assert torch.equal(floats.integral_rows(region), HullImages([values]).integral_rows())
 
 
+@pytest.mark.parametrize("shape", [(2, 3, 19, 21), (2, 2, 16, 24), (1, 2, 7, 40)])
+def test_bytes_cells_on_edge_shapes(shape):
+    """The bytes' cells (64-bit words where the width is a multiple of 8, band maxima
+    otherwise; partial bands at the bottom) are a max-pool of the bytes, whole or in a region."""
+    rng = np.random.default_rng(sum(shape))
+    stored = np.where(rng.random(shape) < 0.03, rng.integers(1, 256, shape), 0).astype(np.uint8)
+    stored[0, -1, -1, -1] = 9  # the last byte of a partial cell
+    V, C, h, w = shape
+    hc, wc = -(-h // PIXEL_CELL), -(-w // PIXEL_CELL)
+    pooled = torch.nn.functional.max_pool2d(torch.as_tensor(stored).float().reshape(1, V * C, h, w), PIXEL_CELL,
+                                            PIXEL_CELL, ceil_mode=True).reshape(V, C, hc, wc) > 0
+    assert torch.equal(HullImages([stored]).occupied(), pooled)
+    region = np.array([[0, 1, wc, hc]] + [[1, 0, wc - 1, 1]] * (V - 1))
+    cells = HullImages([stored])._group_cells(0, region)
+    for v, (u0, v0, u1, v1) in enumerate(region.tolist()):
+        assert torch.equal(cells[v, :, v0:v1, u0:u1], pooled[v, :, v0:v1, u0:u1])
+
+
 def test_the_moving_grids_region_holds_every_box_it_tests(cams):
     """The region of a frame's coarse rows (the boxes of every cell of the moving grid's
     frame, fine cells inside their coarse cells' boxes) holds the fine rows' boxes: a hull on
