@@ -320,7 +320,8 @@ class HullImages:
                 a = sum(self.groups[k].shape[1] for k in range(g))
                 # Sums over the cells above and left of each corner, in int32 along the channel-last
                 # layout (exact in float32: integers below 2^24).
-                corners[:, 1:, 1:, a : a + cells.shape[1]] = cells.permute(0, 2, 3, 1).to(torch.int32).cumsum(1).cumsum(2)
+                ints = cells.permute(0, 2, 3, 1).to(torch.int32)
+                corners[:, 1:, 1:, a : a + cells.shape[1]] = ints.cumsum(1, dtype=torch.int32).cumsum(2, dtype=torch.int32)
                 self._filled[g] = True
         return self._integral
 
@@ -466,9 +467,12 @@ def _word_cells(words: np.ndarray) -> np.ndarray:
     *outer, h, n = words.shape
     full = h // PIXEL_CELL
     cells = np.empty((*outer, -(-h // PIXEL_CELL), n), bool)
-    if full:
+    if full:  # the rows of each band folded by elementwise ORs (a reduction over the middle axis is slower)
         bands = words[..., : full * PIXEL_CELL, :].reshape(*outer, full, PIXEL_CELL, n)
-        np.not_equal(np.bitwise_or.reduce(bands, axis=-2), 0, out=cells[..., :full, :])
+        acc = bands[..., 0, :] | bands[..., 1, :]
+        for k in range(2, PIXEL_CELL):
+            np.bitwise_or(acc, bands[..., k, :], out=acc)
+        np.not_equal(acc, 0, out=cells[..., :full, :])
     if full * PIXEL_CELL < h:
         np.not_equal(np.bitwise_or.reduce(words[..., full * PIXEL_CELL :, :], axis=-2), 0, out=cells[..., full, :])
     return cells
