@@ -276,11 +276,13 @@ class LatticeTables:
         """The point-table rows ``(K,)`` int64 of culling ``rows`` ``(K,)`` at lattice cells ``cells``
         ``(K, 3)``, computed if new.
         """
-        missing = self.point_row[rows] < 0
+        prow = self.point_row.index_select(0, rows)
+        missing = prow < 0
         if bool(missing.any()):
             new, first = _unique_first(rows[missing])
             self._add_points(new, cells[missing][first])
-        return self.point_row[rows]
+            prow = self.point_row.index_select(0, rows)
+        return prow
 
     def _cover(self, lo: torch.Tensor, hi: torch.Tensor) -> None:
         """Grow the cell -> row map to hold cells ``lo..hi``."""
@@ -346,8 +348,9 @@ class LatticeEngine:
         self.step = grid.voxel_size / grid.supersample
         self.coarse = max(2, int(round(COARSE_EDGE / (cell * float(self.step.max())))))  # cells per coarse edge
         self.bands = [grid.pooling_band(k) for k in range(3)]
+        self._fine_shape = grid.fine_shape
         self._tables: dict[tuple[torch.device, torch.dtype, int], LatticeTables] = {}
-        self._geometry: dict[tuple, _CullRows] = {}  # (device, dtype, first) -> the frame's coarse rows
+        self._geometry: dict[tuple, _Geometry] = {}  # (device, dtype, first) -> what the frame reads whatever its images
         self._whole: dict[tuple, tuple] = {}  # (device, dtype, first) -> all the frame's cells and their rows
 
     def tables(self, device: torch.device, dtype: torch.dtype, factor: int = 1) -> LatticeTables:
@@ -370,6 +373,9 @@ class LatticeEngine:
         """The images of each frame, ``centres (B, 3)`` -> occupancy ``(B, C, X, Y, Z)``,
         snapped centres ``(B, 3)``, share of the frames' (cell, channel) pairs evaluated."""
         parts = [self.frame(images, centres[b]) for b, images in enumerate(frames)]
+        if len(parts) == 1:  # one frame (the streaming case): no copy
+            occupancy, snapped, evaluated = parts[0]
+            return occupancy[None], snapped[None], evaluated
         occupancy, snapped, evaluated = zip(*parts)
         return torch.stack(occupancy), torch.stack(snapped), sum(evaluated) / len(parts)
 
@@ -398,10 +404,9 @@ class LatticeEngine:
         t = self.tables(device, dtype)
         # The frame's cells lo..hi per axis (python ints: a few values, many small ops otherwise).
         lo = [f // self.cell for f in first]
-        hi = [(f + n - 1) // self.cell for f, n in zip(first, self.grid.fine_shape)]
+        hi = [(f + n - 1) // self.cell for f, n in zip(first, self._fine_shape)]
         total = C * math.prod(b - a + 1 for a, b in zip(lo, hi))
-        integral = images.integral_rows()
-        cells, culling, sorted_full = self._candidates(t, dtype, first, lo, hi, integral)
+        cells, culling, sorted_full, integral = self._candidates(t, dtype, first, lo, hi, images)
         if len(cells) == 0:
             return empty(), snapped[0], 0.0
         alive = ~self._culled(culling, integral)  # (M, C)
@@ -423,67 +428,85 @@ class LatticeEngine:
         ones = images.ones().T.tolist()  # per channel and view
         # Per channel: its cells (in order: those seen whole first) and how many are seen whole.
         counts, splits = alive.sum(0).tolist(), alive[:n_full].sum(0).tolist()
-        grouped = torch.nonzero(alive.T)[:, 1]  # the cells of each channel in turn
-        members = grouped.split(counts)
+        starts = np.cumsum([0] + counts).tolist()
+        # The cells of each channel in turn (one channel: all of them, in order); their point rows
+        # and grid_sample coordinates gathered once for all channels.
+        grouped = torch.nonzero(alive.T)[:, 1] if C > 1 else None
+        take = (lambda x: x) if grouped is None else (lambda x: x.index_select(0, grouped))  # noqa: E731
+        prow = take(prow)
+        coords = data["coords"].index_select(1, prow)  # (V, sum(counts), n, 2)
         # Bytes are converted in the pixel boxes of each channel's cells only (their union per view).
-        boxes = _channel_boxes(t.cull.data["bounds"].index_select(0, rows.index_select(0, grouped)).numpy(), counts) \
+        boxes = _channel_boxes(t.cull.data["bounds"].index_select(0, take(rows)).numpy(), counts) \
             if images.quantised else [None] * C
         for channels in images.group_channels():  # one box per channel group (channels of one producer)
-            some = torch.nonzero(alive[:, channels.start : channels.stop].any(1)).flatten()
-            box = _Box(self.grid, self.bands, corners.index_select(0, some), self.cell, len(channels), dtype, device) if len(some) else None
-            if box is None or box.empty:
+            some = torch.nonzero(alive[:, channels.start : channels.stop].any(1)).flatten() if C > 1 else None
+            if some is not None and len(some) == 0:
                 continue
-            flat = box.flat(corners - box.lo)[:, None] + box.flat(t.local)  # (K, n) the cells' points in the box
+            box = _Box(self.grid, self.bands, corners if some is None else corners.index_select(0, some), self.cell,
+                       len(channels), dtype, device)
+            if box.empty:
+                continue
+            a, b = starts[channels.start], starts[channels.stop]
+            # (sum of the group's counts, n): the points of the group's channels' cells in the box.
+            members = corners if grouped is None else corners.index_select(0, grouped[a:b])
+            flat = (box.flat(members - box.lo)[:, None] + box.flat(t.local)).view(-1)
+            n = t.local.shape[0]
             for k, c in enumerate(channels):
                 if counts[c]:
-                    values = self._channel(images, c, boxes[c], data, prow.index_select(0, members[c]), splits[c], ones[c], plan)
-                    box.scatter(k, flat.index_select(0, members[c]).flatten(), values)
+                    cells_c = slice(starts[c], starts[c + 1])
+                    values = self._channel(images, c, boxes[c], data, coords[:, cells_c], prow[cells_c], splits[c], ones[c], plan)
+                    box.scatter(k, flat[(starts[c] - a) * n : (starts[c + 1] - a) * n], values)
             box.pool_into(occupancy[channels.start : channels.stop])
         return occupancy, snapped[0], sum(counts) / total
 
     def _channel(self, images: HullImages, channel: int, boxes: list[list[int]] | None, data: dict[str, torch.Tensor],
-                 prow: torch.Tensor, split: int, ones: list[bool], plan: list | None = None) -> torch.Tensor:
+                 coords: torch.Tensor, prow: torch.Tensor, split: int, ones: list[bool], plan: list | None = None) -> torch.Tensor:
         """Eq. 4-7 in channel ``channel`` of ``images`` (sampled in the pixel-cell ``boxes``, per
         view ``[u0, v0, u1, v1]``, of the cells, :meth:`HullImages.sampled`; None: float images) at the points of point-table
-        rows ``prow (K,)``: ``(K n,)`` values; every view sees every point of the first ``split`` cells
+        rows ``prow (K,)``, whose grid_sample coordinates are ``coords (V, K, n, 2)`` (a view of
+        the frame's gathered ones): ``(K n,)`` values; every view sees every point of the first ``split`` cells
         (no outside rule to apply there). ``ones``: per view, its plane is 1 everywhere; with
         ``"ignore"`` such a view's factor is 1 (up to the rounding of ``grid_sample``'s
         weights, ~1e-7) wherever it sees the point or not, so it is not sampled. One
         ``grid_sample`` per run of views sampled."""
-        n = data["coords"].shape[2]
-        rest, start = prow[split:], split * n  # the cells with the outside rule and their first value
+        V, K, n = coords.shape[:3]
+        # The cells with the outside rule (None: none) and their first value.
+        rest, start = (prow[split:] if split < K else None), split * n
         skip = ones if self.mode == "ignore" else [False] * len(ones)
         product = None
         for a, b in _runs(skip):
-            coords = data["coords"][a:b].index_select(1, prow)  # (b - a, K, n, 2)
+            # A view: each view's samples are contiguous.
+            grid = (coords if b - a == V else coords[a:b]).view(b - a, 1, K * n, 2)
             plane = images.sampled(channel, slice(a, b), None if boxes is None else boxes[a:b])
-            values = F.grid_sample(plane, coords.reshape(b - a, 1, -1, 2), "bilinear", "border", align_corners=False)
-            values = values.reshape(b - a, -1)
+            values = F.grid_sample(plane, grid, "bilinear", "border", align_corners=False).reshape(b - a, -1)
             if plan is not None:
-                plan.append((channel, a, coords.reshape(b - a, -1, 2)))
-            if len(rest):  # a view that does not see a point abstains (factor 1, "ignore") or empties it (0)
+                plan.append((channel, a, grid.reshape(b - a, -1, 2)))
+            if rest is not None:  # a view that does not see a point abstains (factor 1, "ignore") or empties it (0)
                 seen = data["seen"][a:b].index_select(1, rest).reshape(b - a, -1)
                 values[:, start:] = torch.where(seen, values[:, start:], 1.0 if self.mode == "ignore" else 0.0)
             part = values.prod(0)
             product = part if product is None else product * part
         if product is None:
             product = torch.ones(len(prow) * n, dtype=images.dtype, device=images.device)
-        if self.mode == "ignore" and len(rest):  # too few views see the point: 0
+        if self.mode == "ignore" and rest is not None:  # too few views see the point: 0
             product[start:] *= data["counted"].index_select(0, rest).reshape(-1)
         return product
 
     def _candidates(self, t: LatticeTables, dtype: torch.dtype, first: tuple[int, ...], lo: list[int], hi: list[int],
-                    integral: torch.Tensor) -> tuple[torch.Tensor, "_CullRows | None", int | None]:
+                    images: HullImages) -> tuple[torch.Tensor, "_CullRows | None", int | None, torch.Tensor]:
         """Cells ``(M, 3)`` of the frame's cells ``lo..hi`` that lie in coarse cells some
-        channel keeps, their culling data, and how many of them, first, every view sees whole
-        (None: not sorted so). The frame's coarse rows do not depend on the
+        channel keeps, their culling data, how many of them, first, every view sees whole
+        (None: not sorted so), and the images' :meth:`~HullImages.integral_rows`. The frame's
+        coarse rows do not depend on the
         images: cached per grid position (a grid that does not move, like the centring's,
-        reuses them every frame); at a position seen before with at most
+        reuses them every frame), with the region of pixel cells their boxes span (the
+        integral rows are asked for there: bytes are summarised there only); at a position seen
+        before with at most
         :data:`ONE_LEVEL_CELLS` cells, all the frame's cells are candidates (one level), those
-        every view sees whole first."""
+        every view sees whole first (the integral rows asked for whole)."""
         key = (t.device, dtype, first)
         if key in self._whole:
-            return self._whole[key]
+            return (*self._whole[key], images.integral_rows())
         shape = [b - a + 1 for a, b in zip(lo, hi)]
         if key in self._geometry and int(np.prod(shape)) <= ONE_LEVEL_CELLS:
             lo_t, hi_t = torch.tensor(lo, device=t.device), torch.tensor(hi, device=t.device)
@@ -495,25 +518,22 @@ class LatticeEngine:
             if len(self._whole) >= 8:
                 self._whole.clear()
             self._whole[key] = cells[keep], (_CullRows(t, rows[keep]) if len(keep) else None), int(full.sum())
-            return self._whole[key]
+            return (*self._whole[key], images.integral_rows())
         coarse = self.tables(t.device, dtype, self.coarse)
         # Coarse cells: every frame looks at the same number per axis (enough for any alignment).
-        count = tuple((f - 1) // coarse.cell + 2 for f in self.grid.fine_shape)
+        count = tuple((f - 1) // coarse.cell + 2 for f in self._fine_shape)
         parents = [f // coarse.cell for f in first]
         if key not in self._geometry:
             if len(self._geometry) >= 8:
                 self._geometry.clear()
-            lo_c, hi_c = (torch.tensor(x, device=t.device) for x in (parents, [a + n - 1 for a, n in zip(parents, count)]))
-            self._geometry[key] = _CullRows(coarse, coarse.cull_rows(lo_c, hi_c).reshape(-1))
+            self._geometry[key] = _Geometry(coarse, self.coarse, parents, count, lo, hi)
         geometry = self._geometry[key]
-        at = torch.nonzero(~self._culled(geometry, integral).all(1)).flatten()
-        kept = torch.tensor(parents, device=t.device) + _box_offsets(count, t.device).index_select(0, at)
-        children = (kept[:, None] * self.coarse + _cube(self.coarse, t.device)).reshape(-1, 3)
-        rows = coarse.cull.data["children"].index_select(0, geometry.rows.index_select(0, at)).reshape(-1)
-        inside = ((children >= torch.tensor(lo, device=t.device)) & (children <= torch.tensor(hi, device=t.device))).all(1)
-        inside = torch.nonzero(inside).flatten()
-        cells = children.index_select(0, inside)
-        return cells, (_CullRows(t, rows.index_select(0, inside)) if len(cells) else None), None
+        integral = images.integral_rows(geometry.region)
+        at = torch.nonzero(~self._culled(geometry.coarse, integral).all(1)).flatten()
+        inside = torch.nonzero(geometry.inside.index_select(0, at).view(-1)).flatten()
+        cells = geometry.cells.index_select(0, at).view(-1, 3).index_select(0, inside)
+        rows = geometry.rows.index_select(0, at).view(-1).index_select(0, inside)
+        return cells, (_CullRows(t, rows) if len(cells) else None), None, integral
 
     def _never_kept(self, culling: "_CullRows") -> torch.Tensor:
         """``(M,)`` True where the cells are culled whatever the images: fewer than ``min_views``
@@ -545,6 +565,33 @@ class LatticeEngine:
         return self._sign_buffer[:bags]
 
 
+class _Geometry:
+    """What a frame at one grid position reads of the tables whatever its images: the culling
+    rows of its coarse cells (``coarse``, :class:`_CullRows`), the region of pixel cells their
+    boxes span (``region``, :func:`_region`) and, per coarse cell, its fine cells ``cells (Mc, F,
+    3)``, their rows ``rows (Mc, F)`` and whether they lie in the frame's cells ``inside (Mc, F)``
+    (``F = factor^3``, C order).
+
+    Args:
+        coarse: the coarse level's tables (factor fine cells per edge).
+        factor: fine cells per coarse cell edge.
+        parents: the first coarse cell (3 ints); count: coarse cells per axis.
+        lo, hi: the frame's fine cells per axis (inclusive).
+    """
+
+    def __init__(self, coarse: LatticeTables, factor: int, parents: list[int], count: tuple[int, ...],
+                 lo: list[int], hi: list[int]):
+        device = coarse.device
+        first = torch.tensor(parents, device=device)
+        rows = coarse.cull_rows(first, first + torch.tensor(count, device=device) - 1).reshape(-1)
+        self.coarse = _CullRows(coarse, rows)
+        self.region = _region(coarse.cull.data["bounds"].index_select(0, rows))
+        kept = first + _box_offsets(count, device)  # (Mc, 3) in the rows' order
+        self.cells = kept[:, None] * factor + _cube(factor, device)  # (Mc, F, 3)
+        self.rows = coarse.cull.data["children"].index_select(0, rows)  # (Mc, F)
+        self.inside = ((self.cells >= torch.tensor(lo, device=device)) & (self.cells <= torch.tensor(hi, device=device))).all(2)
+
+
 class _CullRows:
     """The culling data of table ``rows (M,)`` (see :class:`LatticeTables`): ``tests
     (V * M, 4)`` (view-major); ``not_all``, ``any_seen`` ``(M, V)`` and ``too_few (M,)`` gathered when first
@@ -570,12 +617,12 @@ class _Box:
     :meth:`pool_into` pools it into the output voxels it reaches."""
 
     def __init__(self, grid: VoxelGrid, bands, corners: torch.Tensor, cell: int, C: int, dtype, device):
-        s, n = grid.supersample, grid.shape
+        s, n, fine = grid.supersample, grid.shape, grid.fine_shape
         cells_lo, cells_hi = corners.amin(0).tolist(), (corners.amax(0) + cell).tolist()  # fine index ranges
         self.grid, self.bands, self.out = grid, bands, []  # per axis: output voxels i0..i1 reached
         lo, hi = [], []
         for k, ((offset, weights), a, b) in enumerate(zip(bands, cells_lo, cells_hi)):
-            a, b = max(a, 0), min(b, grid.fine_shape[k])  # points outside the fine grid have no weight
+            a, b = max(a, 0), min(b, fine[k])  # points outside the fine grid have no weight
             i0, i1 = max(0, -(-(a - offset - len(weights) + 1) // s)), min(n[k] - 1, (b - 1 - offset) // s)
             self.out.append((i0, i1))
             lo.append(min(cells_lo[k], s * i0 + offset))
@@ -585,6 +632,7 @@ class _Box:
         self.lo = torch.tensor(lo, device=device)
         self.shape = tuple(b - a for a, b in zip(lo, hi))
         self.values = torch.zeros((C, *self.shape), dtype=dtype, device=device)
+        self._planes = self.values.view(C, -1)  # each channel's values, flat
         self._strides = torch.tensor([self.shape[1] * self.shape[2], self.shape[2], 1], device=device)
 
     def flat(self, index: torch.Tensor) -> torch.Tensor:
@@ -592,18 +640,19 @@ class _Box:
         return (index * self._strides).sum(-1)
 
     def scatter(self, channel: int, flat: torch.Tensor, values: torch.Tensor) -> None:
-        self.values[channel].view(-1).index_copy_(0, flat, values)
+        self._planes[channel].index_copy_(0, flat, values)
 
     def pool_into(self, out: torch.Tensor) -> None:
         """Pool the box axis by axis (Eq. 8) into the voxels it reaches of ``out (C, X, Y, Z)``."""
         s, vol = self.grid.supersample, self.values
         for axis, ((offset, weights), (i0, i1)) in enumerate(zip(self.bands, self.out)):
             start, count = s * i0 + offset - self._lo[axis], i1 - i0 + 1
+            if len(weights) == 1 and weights[0] == 1.0:  # one tap of weight 1 (no supersampling): the values
+                vol = vol.narrow(axis + 1, start, s * (count - 1) + 1)
+                vol = vol if s == 1 else vol[(slice(None),) * (axis + 1) + (slice(None, None, s),)]
+                continue
             # The taps of every output voxel: (..., count, ..., T) windows of stride s (views).
             windows = vol.narrow(axis + 1, start, s * (count - 1) + len(weights)).unfold(axis + 1, len(weights), s)
-            if len(weights) == 1 and weights[0] == 1.0:  # one tap of weight 1 (no supersampling): the values
-                vol = windows[..., 0]
-                continue
             taps = windows.unbind(-1)
             acc = taps[0] * float(weights[0])
             for w, tap in zip(weights[1:], taps[1:]):
@@ -611,6 +660,14 @@ class _Box:
             vol = acc
         (x0, x1), (y0, y1), (z0, z1) = self.out
         out[:, x0 : x1 + 1, y0 : y1 + 1, z0 : z1 + 1] = vol
+
+
+def _region(bounds: torch.Tensor) -> np.ndarray:
+    """Per view the box of pixel cells ``(V, 4)`` int64 (u0, v0, u1, v1) holding the pixel-cell
+    boxes ``bounds (M, V, 4)`` of a set of cells (culling rows; the empty boxes of views that
+    see none of a cell's points, ``u0 > u1``, add nothing): every box their tests read."""
+    b = bounds.numpy() if bounds.device.type == "cpu" else bounds.cpu().numpy()
+    return np.concatenate([b[..., :2].min(0), b[..., 2:].max(0)], -1)
 
 
 def _channel_boxes(bounds: np.ndarray, counts: list[int]) -> list[list[list[int]] | None]:
