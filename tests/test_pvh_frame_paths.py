@@ -190,6 +190,19 @@ def test_bytes_summary_equals_a_max_pool_of_their_values(take):
     assert images.dtype == torch.float32 and images.quantised
 
 
+@pytest.mark.parametrize("quantised", [True, False])
+def test_a_plane_of_ones_but_one_pixel_off_the_sparse_look_is_not_ones(quantised):
+    """The sparse look (every SAMPLE_STEP-th row and column) passes a plane of ones whose one
+    lower pixel lies between its samples: the plane is then read whole, as bytes (numpy, on
+    the host) and as float values (torch)."""
+    planes = np.ones((3, 2, 64, 96), np.float32)
+    planes[1, 0, 5, 7] = 0.5  # off the sampled rows and columns
+    planes[2, 1, 0, 0] = 0.0  # on them
+    images = HullImages([quantise(planes) if quantised else planes])
+    assert pvh_images.SAMPLE_STEP > 7
+    assert images.ones().tolist() == [[True, True], [False, True], [True, False]]
+
+
 def test_frame_hull_refuses_bytes_of_another_shape_or_mixed_with_floats(take):
     cameras, frames, _ = take
     hull = FrameHull(cameras)

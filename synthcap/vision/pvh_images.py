@@ -276,9 +276,13 @@ class HullImages:
             if self._ones[g] is None:
                 self._group_ones(g)
         ones = self._ones[groups[0]] if len(groups) == 1 else torch.cat([self._ones[g] for g in groups], dim=1)
-        first = sum(self.groups[g].shape[1] for g in range(groups[0]))
+        first = self._first_channel(groups[0])
         columns = [c - first for c in channels]
         return ones if columns == list(range(ones.shape[1])) else ones[:, columns]
+
+    def _first_channel(self, g: int) -> int:
+        """The channel index of group ``g``'s first channel."""
+        return sum(self.groups[k].shape[1] for k in range(g))
 
     def integral(self) -> torch.Tensor:
         """``(V, hc + 1, wc + 1, C)`` integral image over the pixel cells of :meth:`occupied`
@@ -317,7 +321,7 @@ class HullImages:
         for g in sorted({self._where[c][0] for c in channels}):
             cells = self._group_cells(g, region)
             if not self._filled[g]:
-                a = sum(self.groups[k].shape[1] for k in range(g))
+                a = self._first_channel(g)
                 # Sums over the cells above and left of each corner, in int32 along the channel-last
                 # layout (exact in float32: integers below 2^24).
                 ints = cells.permute(0, 2, 3, 1).to(torch.int32)
@@ -348,14 +352,8 @@ class HullImages:
             self._summarise()
             return
         kind, _, one_bits = _BITS[self.groups[g].dtype]
-        if self.device.type == "cpu":  # numpy: fewer calls
-            host = self._host(g)
-            ones = (host[:, :, ::SAMPLE_STEP, ::SAMPLE_STEP] == one_bits).all(axis=(2, 3))
-            for v, c in zip(*np.nonzero(ones)):
-                ones[v, c] = host[v, c].min() == one_bits
-            self._ones[g] = torch.from_numpy(ones)
-        else:
-            self._ones[g] = _planes_of_ones(self.groups[g].view(kind), None, one_bits)
+        bits = self._host(g) if self.device.type == "cpu" else self.groups[g].view(kind)  # numpy: fewer calls
+        self._ones[g] = _planes_of_ones(bits, None, one_bits)
 
     def _summarise(self) -> None:
         """:meth:`_cells` of every group of float values not summarised yet (their value check),
@@ -517,13 +515,16 @@ def _band_reduce(x: torch.Tensor, reduce, axis: int) -> torch.Tensor:
 SAMPLE_STEP = 32
 
 
-def _planes_of_ones(bits: torch.Tensor, maximum_one: torch.Tensor | None, one_bits: int) -> torch.Tensor:
-    """``(V, C)`` bool: the planes of checked pixels ``bits (V, C, H, W)`` (bit patterns, or bytes)
-    that are 1 everywhere, given ``maximum_one (V, C)``: those whose largest pixel is 1 (the
-    others are not; None: not known); a plane passing the sparse sample is read whole."""
-    ones = (bits[:, :, ::SAMPLE_STEP, ::SAMPLE_STEP] == one_bits).flatten(2).all(2)
+def _planes_of_ones(bits: torch.Tensor | np.ndarray, maximum_one: torch.Tensor | None, one_bits: int) -> torch.Tensor:
+    """``(V, C)`` bool: the planes of checked pixels ``bits (V, C, H, W)`` (bit patterns, or bytes;
+    a tensor, or a numpy array on the host) that are 1 everywhere, given ``maximum_one (V, C)``:
+    those whose largest pixel is 1 (the others are not; None: not known); a plane passing the
+    sparse sample is read whole."""
+    V, C = bits.shape[:2]
+    ones = (bits[:, :, ::SAMPLE_STEP, ::SAMPLE_STEP] == one_bits).reshape(V, C, -1).all(-1)
     if maximum_one is not None:
         ones &= maximum_one
-    for v, c in torch.nonzero(ones).tolist():
-        ones[v, c] = bool(bits[v, c].amin() == one_bits)
-    return ones
+    passed = np.argwhere(ones) if isinstance(ones, np.ndarray) else torch.nonzero(ones).tolist()
+    for v, c in passed:
+        ones[v, c] = bool(bits[v, c].min() == one_bits)
+    return torch.from_numpy(ones) if isinstance(ones, np.ndarray) else ones
