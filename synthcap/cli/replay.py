@@ -66,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
 def _write_joints(path: Path, motion, result) -> None:
     # deferred: numpy and the joint tables only when the job runs (this module builds the parser)
     import numpy as np
+    from synthcap.atomic_write import write_atomic
     from synthcap.motion.joint_sets import find_name_table
 
     arrays = {
@@ -78,10 +79,7 @@ def _write_joints(path: Path, motion, result) -> None:
     for joint_set in ("tc17", "tc16"):
         idx = table.indices(motion.skeleton.names, joint_set)
         arrays[f"{joint_set}_positions"] = result.joint_positions[:, idx]
-    tmp = path.with_name(path.name + ".partial.npz")
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(tmp, **arrays)
-        tmp.replace(path)
+        write_atomic(path, lambda tmp: np.savez_compressed(tmp, **arrays), ".npz")
     except OSError as exc:
         raise ConfigError(f"--out {path}: cannot write there ({exc.strerror or exc})") from None

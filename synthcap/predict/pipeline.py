@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -54,6 +53,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from synthcap.atomic_write import write_atomic
 from synthcap.data.hdf5_take import camera_to_dict, stored_grid
 from synthcap.data.sample import Sample, Take, TakeInfo, select_joints
 from synthcap.errors import ConfigError, InputFormatError
@@ -838,14 +838,7 @@ def write_predictions(path: str | Path, per_take: dict[str, np.ndarray],
                 raise InputFormatError(f"trust of take {name!r} must be {a.shape[:2]}, got {trust[name].shape}", path)
             valid_key, conf_key = trust_keys(name)
             arrays[valid_key], arrays[conf_key] = trust[name].valid, trust[name].confidence
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.partial.npz")
-    try:
-        np.savez(tmp, **arrays)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+    return write_atomic(path, lambda tmp: np.savez(tmp, **arrays), ".npz")
 
 
 def row_file_name(row: str) -> str:

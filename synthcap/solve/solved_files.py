@@ -21,12 +21,12 @@ import argparse
 import dataclasses
 import hashlib
 import json
-import os
 from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
 
+from synthcap.atomic_write import write_atomic
 from synthcap.data.hdf5_take import open_take, take_paths
 from synthcap.errors import ConfigError, InputFormatError
 from synthcap.solve.pose_prior import load_prior, save_prior
@@ -47,13 +47,8 @@ def _config_json(config: TakeSolveConfig) -> str:
 
 
 def _atomic_npz(path: Path, **arrays: np.ndarray) -> Path:
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
-    try:
-        np.savez(tmp, **arrays)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+    """``np.savez`` of ``arrays`` to ``path``, atomically."""
+    return write_atomic(path, lambda tmp: np.savez(tmp, **arrays), ".npz")
 
 
 def _up_to_date(path: Path, config_json: str) -> bool:
@@ -121,15 +116,9 @@ def write_prior(takes: str | Path | Sequence[str | Path], path: str | Path, vari
         raise ConfigError(f"fit-prior: the kept variance must lie in (0, 1], got {variance}")
     if path.suffix != ".npz":
         raise InputFormatError("the pose prior file must end in .npz", path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path.parent.mkdir(parents=True, exist_ok=True)  # fails before the fit, not after it
     prior = fit_take_prior(take_paths(takes), variance=variance)
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
-    try:
-        save_prior(prior, tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+    return write_atomic(path, lambda tmp: save_prior(prior, tmp), ".npz")
 
 
 def run_solve_imu(args: argparse.Namespace) -> int:

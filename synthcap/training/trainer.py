@@ -31,6 +31,7 @@ from torch import nn
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
 from tqdm import tqdm
 
+from synthcap.atomic_write import write_atomic
 from synthcap.errors import ConfigError
 from synthcap.models.config import OptimConfig, StageConfig
 from synthcap.training.provenance import StaleCheckpointError, changes_since, weights_digest
@@ -194,10 +195,7 @@ def _to(batch: dict, device: torch.device) -> dict:
 
 
 def _save(state: dict, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + f".{os.getpid()}.partial")
-    torch.save(state, tmp)
-    os.replace(tmp, path)
+    write_atomic(path, lambda tmp: torch.save(state, tmp))
 
 
 class Trainer:
