@@ -16,7 +16,7 @@ import ast
 import collections
 from pathlib import Path
 
-FLOW = ("errors", "text_input", "text_output", "typed_config", "host", "rotations", "random_streams", "hdf5_input",
+FLOW = ("errors", "text_input", "atomic_write", "text_output", "typed_config", "host", "rotations", "random_streams", "hdf5_input",
         "npz_input", "validity", "job_engine", "assets", "motion", "body", "replay", "cameras", "render", "imu",
         "vision", "data", "synth", "datasets", "baselines", "solve", "models", "training", "predict", "eval", "envs",
         "sweep", "cli", "__main__", "synthcap")
