@@ -36,6 +36,7 @@ process (and in the reference's).
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import multiprocessing as mp
 import os
@@ -109,10 +110,28 @@ def run_render_only(specs: list, workers: int) -> dict[str, float]:
             "setup_cpu": sum(r["setup_cpu"] for r in results)}
 
 
+GENERATOR_MODULES = ("generate", "generate_config", "synthesis")
+
+
+def generator_module(name: str):
+    """The imported synthcap's generator module ``name`` (one of GENERATOR_MODULES): in
+    ``synthcap.synth`` since the data-flow layout of issue 16, in ``synthcap.data`` before (e.g.
+    8e215c9, the reference of issue 18). Found from the package's files: with an editable
+    install of another checkout, importing a module the reference lacks would load that
+    checkout's instead."""
+    import synthcap
+
+    root = Path(synthcap.__file__).parent
+    for package in ("synth", "data"):
+        if all((root / package / f"{m}.py").exists() for m in GENERATOR_MODULES):
+            return importlib.import_module(f"synthcap.{package}.{name}")
+    raise SystemExit(f"bench_generate: no {', '.join(GENERATOR_MODULES)} under {root}/synth or {root}/data")
+
+
 def run_end_to_end(data: dict[str, Any], workers: int, out: Path) -> dict[str, float]:
     """The generator over config ``data`` into ``out`` (works with every synthcap version)."""
-    from synthcap.synth.generate import generate
-    from synthcap.synth.generate_config import config_from_dict
+    generate = generator_module("generate").generate
+    config_from_dict = generator_module("generate_config").config_from_dict
 
     cpu0 = _children_cpu()
     start = time.perf_counter()
@@ -137,11 +156,10 @@ def profile_take(data: dict[str, Any], top: int) -> None:
     import cProfile
     import pstats
 
-    from synthcap.synth.generate_config import config_from_dict, plan_takes
     from synthcap.data.hdf5_take import write_take
-    from synthcap.synth.synthesis import TakeSynthesizer
 
-    spec = plan_takes(config_from_dict(data, "<bench>"))[0]
+    settings, TakeSynthesizer = generator_module("generate_config"), generator_module("synthesis").TakeSynthesizer
+    spec = settings.plan_takes(settings.config_from_dict(data, "<bench>"))[0]
     with tempfile.TemporaryDirectory() as tmp:
         profiler = cProfile.Profile()
         profiler.enable()
@@ -157,17 +175,28 @@ def compare_takes(ours: Path, reference: Path) -> list[str]:
     import h5py
     import numpy as np
 
+    def datasets(f: h5py.File) -> list[str]:
+        names: list[str] = []
+        f.visititems(lambda name, obj: names.append(name) if isinstance(obj, h5py.Dataset) else None)
+        return names
+
     lines = []
     for path in sorted(ours.glob("*.h5")):
         with h5py.File(path, "r") as a, h5py.File(reference / path.name, "r") as b:
-            names: list[str] = []
-            a.visititems(lambda name, obj: names.append(name) if isinstance(obj, h5py.Dataset) else None)
-            for name in names:
-                x, y = a[name][()], b[name][()]
+            names, theirs = datasets(a), set(datasets(b))
+            for side, missing in (("ours", [n for n in names if n not in theirs]),
+                                  ("the reference", sorted(theirs - set(names)))):
+                if missing:  # the schema grew or shrank between the versions
+                    lines.append(f"  {path.name}: only in {side}: {', '.join(missing)}")
+            for name in (n for n in names if n in theirs):
+                x, y = np.asarray(a[name][()]), np.asarray(b[name][()])  # scalars and strings as arrays
                 if x.shape == y.shape and np.array_equal(x, y, equal_nan=x.dtype.kind == "f"):
                     continue
                 if x.shape != y.shape:
                     lines.append(f"  {path.name} {name}: shapes {x.shape} vs {y.shape}")
+                    continue
+                if x.dtype.kind not in "biuf" or y.dtype.kind not in "biuf":
+                    lines.append(f"  {path.name} {name}: differs ({x.dtype} vs {y.dtype})")
                     continue
                 diff = np.abs(x.astype(np.float64) - y.astype(np.float64))
                 lines.append(f"  {path.name} {name}: {int((diff > 0).sum())} of {diff.size} elements differ, "
