@@ -115,6 +115,8 @@ class HullImages:
                                        f"{[(str(x.dtype), str(x.device)) for x in tensors]}")
         self.groups = [t if t.is_contiguous() else t.contiguous() for t in tensors]
         self._where = [(g, k) for g, t in enumerate(self.groups) for k in range(t.shape[1])]
+        starts = np.cumsum([0] + [t.shape[1] for t in self.groups]).tolist()
+        self._group_channels = [range(a, b) for a, b in zip(starts[:-1], starts[1:])]
         # Bytes: converted in ``scratch`` when sampled; a selection samples its parent's (and
         # reads its parent's cell summary).
         self._scratch = scratch
@@ -170,8 +172,7 @@ class HullImages:
 
     def group_channels(self) -> list[range]:
         """The channels of each group, in order."""
-        starts = np.cumsum([0] + [g.shape[1] for g in self.groups])
-        return [range(int(a), int(b)) for a, b in zip(starts[:-1], starts[1:])]
+        return list(self._group_channels)
 
     def plane(self, channel: int) -> torch.Tensor:
         """Channel ``channel`` of every view as stored: a ``(V, 1, H, W)`` view of its group
@@ -276,13 +277,9 @@ class HullImages:
             if self._ones[g] is None:
                 self._group_ones(g)
         ones = self._ones[groups[0]] if len(groups) == 1 else torch.cat([self._ones[g] for g in groups], dim=1)
-        first = self._first_channel(groups[0])
+        first = self._group_channels[groups[0]].start
         columns = [c - first for c in channels]
         return ones if columns == list(range(ones.shape[1])) else ones[:, columns]
-
-    def _first_channel(self, g: int) -> int:
-        """The channel index of group ``g``'s first channel."""
-        return sum(self.groups[k].shape[1] for k in range(g))
 
     def integral(self) -> torch.Tensor:
         """``(V, hc + 1, wc + 1, C)`` integral image over the pixel cells of :meth:`occupied`
@@ -321,7 +318,7 @@ class HullImages:
         for g in sorted({self._where[c][0] for c in channels}):
             cells = self._group_cells(g, region)
             if not self._filled[g]:
-                a = self._first_channel(g)
+                a = self._group_channels[g].start
                 # Sums over the cells above and left of each corner, in int32 along the channel-last
                 # layout (exact in float32: integers below 2^24).
                 ints = cells.permute(0, 2, 3, 1).to(torch.int32)
@@ -341,8 +338,7 @@ class HullImages:
         want = region
         if have is not None and want is not None:
             want = _union(self._covered[g], want)
-        host = self._host(g) if self.device.type == "cpu" else None
-        self._occupancy[g], self._covered[g], self._filled[g] = _byte_cells(self.groups[g], want, host), want, False
+        self._occupancy[g], self._covered[g], self._filled[g] = _byte_cells(self.groups[g], want), want, False
         return self._occupancy[g]
 
     def _group_ones(self, g: int) -> None:
@@ -439,16 +435,16 @@ def _occupied_cells(bands: torch.Tensor) -> torch.Tensor:
     return _band_reduce(bands, torch.amax, 3) > 0
 
 
-def _byte_cells(group: torch.Tensor, region: np.ndarray | None, host: np.ndarray | None = None) -> torch.Tensor:
-    """``(V, C, hc, wc)`` bool: the pixel cells of bytes ``group (V, C, H, W)`` (``host``: the same
-    as a numpy array, CPU groups) that hold a non-zero byte, in ``region`` (per view the
-    pixel-cell box ``(u0, v0, u1, v1)``, ``(V, 4)``; False elsewhere) or everywhere (None). On the
+def _byte_cells(group: torch.Tensor, region: np.ndarray | None) -> torch.Tensor:
+    """``(V, C, hc, wc)`` bool: the pixel cells of bytes ``group (V, C, H, W)`` that hold a
+    non-zero byte, in ``region`` (per view the pixel-cell box ``(u0, v0, u1, v1)``, ``(V, 4)``;
+    False elsewhere) or everywhere (None). On the
     CPU (images of a width divisible by 8) the 8 bytes of a cell's row are one 64-bit word: a
     cell is occupied when the OR of its 8 words is not 0."""
     V, C, H, W = group.shape
     if group.device.type != "cpu" or PIXEL_CELL != 8 or W % PIXEL_CELL:
         return _band_reduce(_band_reduce(group, torch.amax, 2), torch.amax, 3) > 0  # every cell
-    words = (group.numpy() if host is None else host).view(np.uint64)  # (V, C, H, W / 8): a view of the bytes
+    words = group.numpy().view(np.uint64)  # (V, C, H, W / 8): a view of the bytes
     if region is None:
         return torch.from_numpy(_word_cells(words))
     cells = np.zeros((V, C, -(-H // PIXEL_CELL), W // PIXEL_CELL), bool)
